@@ -1,0 +1,80 @@
+"""The Python API the CLI is a thin layer over.
+
+    import poseopt
+    scenario = poseopt.load_scenario("paper")
+    result = poseopt.run(scenario, "ik")
+    print(result.evaluation.energy_J, result.evaluation.rmse_m)
+    poseopt.write_result(result, "out/ik")
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from poseopt import __version__
+from poseopt.errors import PoseoptError
+from poseopt.evaluate import Evaluation, evaluate
+from poseopt.feasibility import check_reachable, start_pose
+from poseopt.methods import METHODS
+from poseopt.model import DriveModel, Robot
+from poseopt.scenario import Scenario
+from poseopt.trajectory import Trajectory
+
+
+@dataclass(frozen=True)
+class Result:
+    """A method's trajectory on a scenario, with its evaluation."""
+
+    method: str
+    scenario: Scenario
+    robot: Robot
+    drives: DriveModel
+    trajectory: Trajectory
+    evaluation: Evaluation
+
+    def summary(self) -> dict[str, Any]:
+        """The ``summary.json`` contents (spec, "Output files")."""
+        ev, info = self.evaluation, self.trajectory.info
+        out: dict[str, Any] = {
+            "method": self.method,
+            "scenario": self.scenario.name,
+            "joints": self.robot.names,
+            "duration_s": self.trajectory.duration,
+            "energy_J": ev.energy_J,
+            "energy_loss_J": ev.energy_loss_J,
+            "energy_mech_J": ev.energy_mech_J,
+            "energy_potential_change_J": ev.energy_potential_change_J,
+            "energy_no_regen_J": ev.energy_no_regen_J,
+            "rmse_m": ev.rmse_m,
+            "max_error_m": ev.max_error_m,
+            "rmse_dense_m": ev.rmse_dense_m,
+            "max_error_dense_m": ev.max_error_dense_m,
+            "limit_violations": ev.limit_violations,
+            "samples": len(self.trajectory.t),
+        }
+        out.update(info)
+        out["poseopt_version"] = __version__
+        out["scenario_digest"] = self.scenario.digest
+        return out
+
+
+def robot_for(scenario: Scenario, method: str) -> Robot:
+    """The robot a method runs on: without the additional kinematics for A and B."""
+    return scenario.reduced_robot if METHODS[method].robot == "reduced" else scenario.robot
+
+
+def check(scenario: Scenario, method: str) -> None:
+    """Feasibility checks before solving (reachability of the whole path, the start pose)."""
+    check_reachable(scenario, robot_for(scenario, method))
+
+
+def run(scenario: Scenario, method: str) -> Result:
+    """Check, solve and evaluate one method on a scenario."""
+    if method not in METHODS:
+        raise PoseoptError(f"unknown method {method!r}; available: {', '.join(METHODS)}")
+    robot = robot_for(scenario, method)
+    check(scenario, method)
+    q0 = start_pose(scenario, robot)
+    trajectory = METHODS[method].solve(scenario, robot, q0)
+    drives = scenario.drives_for(robot)
+    return Result(method, scenario, robot, drives, trajectory, evaluate(trajectory, robot, drives, scenario.path))

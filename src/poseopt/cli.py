@@ -1,0 +1,101 @@
+"""Command line: ``poseopt run | compare | validate`` -- a thin layer over :mod:`poseopt.api`.
+
+Errors a user can cause print one line and exit with code 2, no traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from poseopt import __version__, api
+from poseopt.errors import PoseoptError
+from poseopt.feasibility import check_reachable, start_pose
+from poseopt.methods import METHODS
+from poseopt.report.files import write_atomic, write_result
+from poseopt.report.tables import comparison_table
+from poseopt.scenario import load_scenario
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="poseopt", description="Energy-optimal joint trajectories for redundant machining robots."
+    )
+    parser.add_argument("--version", action="version", version=f"poseopt {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    scen = "a built-in scenario name (paper) or the path of a scenario TOML file"
+    p = sub.add_parser("run", help="run one method and write its result files")
+    p.add_argument("scenario", help=scen)
+    p.add_argument("--method", required=True, choices=list(METHODS), help="the method to run")
+    p.add_argument("--out", required=True, type=Path, help="output folder (trajectory.csv, summary.json)")
+    p = sub.add_parser("compare", help="run every method, write one sub-folder each and print a table")
+    p.add_argument("scenario", nargs="?", default="paper", help=scen + " (default: paper)")
+    p.add_argument("--out", required=True, type=Path, help="output folder")
+    p = sub.add_parser("validate", help="check a scenario file and the reachability of its path")
+    p.add_argument("scenario", help=scen)
+    return parser
+
+
+def _warn_limits(method: str, summary: dict) -> None:
+    for kind, joints in summary["limit_violations"].items():
+        worst = ", ".join(f"{j} by {v:.3g}" for j, v in joints.items())
+        print(f"warning: {method}: the trajectory exceeds the {kind} limits: {worst}", file=sys.stderr)
+    failed = {k: v for k, v in summary.get("solver_status", {}).items() if k != "converged"}
+    if failed:
+        print(f"warning: {method}: not every sample converged: {failed}", file=sys.stderr)
+
+
+def _run(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args.scenario)
+    result = api.run(scenario, args.method)
+    folder = write_result(result, args.out)
+    s = result.summary()
+    _warn_limits(args.method, s)
+    print(f"{args.method}: energy {s['energy_J']:.1f} J (loss {s['energy_loss_J']:.1f} J, mech {s['energy_mech_J']:.1f} J), "
+          f"RMSE {s['rmse_m']:.2e} m, max dense error {s['max_error_dense_m']:.2e} m, "
+          f"solved in {s['solve_time_s']:.2f} s -> {folder}")
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args.scenario)
+    summaries = {}
+    for method in METHODS:
+        result = api.run(scenario, method)
+        write_result(result, args.out / method)
+        summaries[method] = result.summary()
+        _warn_limits(method, summaries[method])
+    table = comparison_table(summaries)
+    write_atomic(args.out / "comparison.txt", table + "\n")
+    print(f"scenario {scenario.name}: {scenario.description}")
+    print(table)
+    print(f"results in {args.out}")
+    return 0
+
+
+def _validate(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args.scenario)
+    robots = [scenario.reduced_robot] + ([scenario.robot] if scenario.chain.additional_joints else [])
+    for robot in robots:
+        start_pose(scenario, robot)
+        check_reachable(scenario, robot)
+    joints = " and ".join(f"{r.n}-joint" for r in robots)
+    print(f"{scenario.source}: ok: {len(scenario.path.waypoints)} waypoints, path {scenario.path.length:.3f} m, "
+          f"{scenario.timing.duration:g} s; every path point within reach of the {joints} robot")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return {"run": _run, "compare": _compare, "validate": _validate}[args.command](args)
+    except PoseoptError as err:
+        print(f"poseopt: error: {err}", file=sys.stderr)
+        return err.exit_code
+    except KeyboardInterrupt:
+        print("poseopt: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

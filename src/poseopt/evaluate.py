@@ -1,0 +1,93 @@
+"""Figures of merit of a trajectory: one code path for every method, so comparisons are fair.
+
+- energy E = integral of P_w dt (eq. 5.21) with the trajectory's own quadrature, split into the
+  loss part (tau' Ka tau) and the mechanical part (tau' Kb qd);
+- the change of potential energy dV = V(q_end) - V(q_start), which a method can "earn" by ending
+  lower, and the energy without regeneration (each drive's power clipped at zero, as drives that
+  burn braking energy in a resistor) -- the spec's "Energy accounting";
+- the tracking error e(t) = |p(s(t)) - h(q(t))| and its RMSE (eq. 5.19-5.20), at the samples and
+  on a dense grid between them;
+- how far the motion leaves the joint ranges, speed and effort limits (0 where it does not).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from poseopt.model import DriveModel, Robot
+from poseopt.path import ReferencePath
+from poseopt.trajectory import Trajectory
+
+DENSE_PER_INTERVAL = 10
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    P_w: np.ndarray  # (N,) [W]
+    P_loss: np.ndarray
+    P_mech: np.ndarray
+    energy_J: float
+    energy_loss_J: float
+    energy_mech_J: float
+    energy_potential_change_J: float
+    energy_no_regen_J: float
+    tcp: np.ndarray  # (N, 2) h(q)
+    p_ref: np.ndarray  # (N, 2) p(s)
+    error: np.ndarray  # (N,) e(t) [m]
+    rmse_m: float
+    max_error_m: float
+    t_dense: np.ndarray
+    error_dense: np.ndarray
+    rmse_dense_m: float
+    max_error_dense_m: float
+    limit_violations: dict[str, dict[str, float]]
+
+    def cumulative_energy(self, weights: np.ndarray) -> np.ndarray:
+        """E(t) at the samples (running sum of the quadrature)."""
+        return np.cumsum(weights * self.P_w)
+
+
+def evaluate(traj: Trajectory, robot: Robot, drives: DriveModel, path: ReferencePath,
+             dense_per_interval: int = DENSE_PER_INTERVAL) -> Evaluation:
+    w = traj.quadrature_weights()
+    power = drives.evaluate(traj.tau, traj.qd)
+    tcp = robot.tcp(traj.q)
+    p_ref = path.position(traj.s)
+    error = np.linalg.norm(p_ref - tcp, axis=1)
+    t_dense = traj.dense_times(dense_per_interval)
+    q_dense, s_dense = traj.sample(t_dense)
+    error_dense = np.linalg.norm(path.position(s_dense) - robot.tcp(q_dense), axis=1)
+    potential = robot.potential(traj.q[[0, -1]])
+    return Evaluation(
+        P_w=power["P_w"], P_loss=power["P_loss"], P_mech=power["P_mech"],
+        energy_J=float(w @ power["P_w"]),
+        energy_loss_J=float(w @ power["P_loss"]),
+        energy_mech_J=float(w @ power["P_mech"]),
+        energy_potential_change_J=float(potential[1] - potential[0]),
+        energy_no_regen_J=float(w @ np.clip(power["P_joint"], 0.0, None).sum(axis=1)),
+        tcp=tcp, p_ref=p_ref, error=error,
+        rmse_m=float(np.sqrt(np.mean(error**2))),  # eq. (5.20)
+        max_error_m=float(error.max()),
+        t_dense=t_dense, error_dense=error_dense,
+        rmse_dense_m=float(np.sqrt(np.mean(error_dense**2))),
+        max_error_dense_m=float(error_dense.max()),
+        limit_violations=limit_violations(traj, robot),
+    )
+
+
+def limit_violations(traj: Trajectory, robot: Robot) -> dict[str, dict[str, float]]:
+    """Largest excess over each limit, per joint; only the limits that are exceeded."""
+    tol = 1e-9
+    out: dict[str, dict[str, float]] = {}
+    checks = {
+        "position": np.maximum(traj.q - robot.upper, robot.lower - traj.q),
+        "speed": np.abs(traj.qd) - robot.max_speed,
+        "effort": np.abs(traj.tau) - robot.max_effort,
+    }
+    for kind, excess in checks.items():
+        worst = excess.max(axis=0)
+        bad = {name: float(v) for name, v in zip(robot.names, worst) if v > tol * max(1.0, abs(v))}
+        if bad:
+            out[kind] = bad
+    return out

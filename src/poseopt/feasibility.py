@@ -1,0 +1,105 @@
+"""Checks made before any method runs: the start pose and the reachability of the path.
+
+Both solve small bounded inverse-kinematics problems: find q within the joint ranges with
+h(q) = p.  A projected Gauss-Newton iteration, warm-started from the previous path point, does
+almost all of them; where it stalls, SciPy's bounded least squares is tried from several seeds
+before a point is declared out of reach.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from poseopt.errors import FeasibilityError
+from poseopt.model import Robot
+from poseopt.scenario import Scenario
+
+TOL = 1e-9  # [m] residual below which a point counts as reached
+
+
+def solve_pose(robot: Robot, target: np.ndarray, seed: np.ndarray, free: np.ndarray,
+               tol: float = TOL) -> tuple[np.ndarray, float]:
+    """q within the joint ranges with h(q) = target, moving only joints with ``free`` True.
+
+    Returns the best pose found and its residual |target - h(q)| [m].
+    """
+    lower, upper = robot.lower, robot.upper
+    q = np.clip(np.asarray(seed, float), lower, upper)
+    for _ in range(30):  # projected Gauss-Newton
+        e = target - np.asarray(robot.forward_kinematics(q)).ravel()
+        if np.linalg.norm(e) < tol:
+            return q, float(np.linalg.norm(e))
+        jac = np.asarray(robot.jacobian(q))[:, free]
+        q = q.copy()
+        q[free] = np.clip(q[free] + np.linalg.lstsq(jac, e, rcond=None)[0], lower[free], upper[free])
+    best_q, best_r = q, float(np.linalg.norm(target - np.asarray(robot.forward_kinematics(q)).ravel()))
+    if best_r < tol:
+        return best_q, best_r
+    rng = np.random.default_rng(0)
+    seeds = [q[free], 0.5 * (lower + upper)[free]] + [rng.uniform(lower[free], upper[free]) for _ in range(8)]
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        qq = q.copy()
+        qq[free] = x
+        return np.asarray(robot.forward_kinematics(qq)).ravel() - target
+
+    def jacobian(x: np.ndarray) -> np.ndarray:
+        qq = q.copy()
+        qq[free] = x
+        return np.asarray(robot.jacobian(qq))[:, free]
+
+    for x0 in seeds:
+        x0 = np.clip(x0, lower[free] + 1e-12, upper[free] - 1e-12)
+        fit = least_squares(residual, x0, jac=jacobian, bounds=(lower[free], upper[free]), xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        r = float(np.linalg.norm(fit.fun))
+        if r < best_r:
+            best_q, best_r = q.copy(), r
+            best_q[free] = fit.x
+        if best_r < tol:
+            break
+    return best_q, best_r
+
+
+def _at_limits(robot: Robot, q: np.ndarray) -> str:
+    parts = []
+    for j, v in zip(robot.joints, q):
+        if abs(v - j.lower) < 1e-6 * max(1.0, abs(j.lower)):
+            parts.append(f"{j.name} at its lower limit {j.lower:g}")
+        elif abs(v - j.upper) < 1e-6 * max(1.0, abs(j.upper)):
+            parts.append(f"{j.name} at its upper limit {j.upper:g}")
+    return ", ".join(parts) if parts else "no joint at a limit (outside the arm's reach)"
+
+
+def start_pose(scenario: Scenario, robot: Robot) -> np.ndarray:
+    """The common start pose: the ``[start] q`` joints as given, the others by IK to p(0)."""
+    fixed = {name: v for name, v in scenario.start.items() if name in robot.names}
+    free = np.array([name not in fixed for name in robot.names])
+    seed = 0.5 * (robot.lower + robot.upper)
+    for name, v in fixed.items():
+        seed[robot.names.index(name)] = v
+    p0 = scenario.path.position(0.0)
+    q, r = solve_pose(robot, p0, seed, free)
+    if r > TOL:
+        given = ", ".join(f"{k} = {v:g}" for k, v in fixed.items()) or "no joint fixed"
+        raise FeasibilityError(
+            f"{scenario.source}: start.q: the path start p(0) = ({p0[0]:.4f}, {p0[1]:.4f}) m is out of reach "
+            f"with {given}: closest TCP {1e3 * r:.2f} mm away ({_at_limits(robot, q)})"
+        )
+    return q
+
+
+def check_reachable(scenario: Scenario, robot: Robot, spacing: float = 0.01) -> None:
+    """Every path point (every waypoint and every ``spacing`` of arc length) within reach."""
+    path = scenario.path
+    s = np.unique(np.concatenate([path.waypoint_s, np.linspace(0.0, path.length, int(np.ceil(path.length / spacing)) + 1)]))
+    points = path.position(s)
+    q = start_pose(scenario, robot)
+    free = np.ones(robot.n, bool)
+    for i, (si, p) in enumerate(zip(s, points)):
+        q, r = solve_pose(robot, p, q, free)
+        if r > TOL:
+            raise FeasibilityError(
+                f"{scenario.source}: path: point {i} at s = {si:.3f} m, ({p[0]:.4f}, {p[1]:.4f}) m, is out of reach "
+                f"of the {robot.n}-joint robot within its joint ranges: closest TCP {1e3 * r:.2f} mm away "
+                f"({_at_limits(robot, q)})"
+            )

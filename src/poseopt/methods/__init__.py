@@ -1,0 +1,34 @@
+"""The methods of the paper, each turning a scenario into a :class:`~poseopt.trajectory.Trajectory`.
+
+Each entry of :data:`METHODS` says which robot the method uses ("reduced": without the
+additional kinematics; "full": all joints) and how to run it.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from poseopt.methods.ik import pseudo_inverse_ik
+from poseopt.model import Robot
+from poseopt.scenario import Scenario
+from poseopt.trajectory import Trajectory
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    name: str  # the CLI name
+    label: str  # the paper's letter and name
+    robot: str  # "reduced" | "full"
+    solve: Callable[[Scenario, Robot, np.ndarray], Trajectory]
+
+
+METHODS: dict[str, MethodSpec] = {
+    "ik": MethodSpec(
+        "ik", "A: IK", "reduced",
+        lambda sc, robot, q0: pseudo_inverse_ik(robot, sc.path, sc.timing, q0, sc.ik, method="ik"),
+    ),
+}
+
+__all__ = ["METHODS", "MethodSpec"]

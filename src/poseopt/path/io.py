@@ -1,0 +1,47 @@
+"""Waypoint CSV files: header ``x,y``, one waypoint a row, metres."""
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from poseopt.errors import ScenarioError
+
+
+def read_waypoints(path: Path) -> np.ndarray:
+    """Read and check a waypoint CSV; every problem is a one-line :class:`ScenarioError`."""
+    name = str(path)
+    try:
+        text = path.read_bytes()
+    except OSError as err:
+        raise ScenarioError(name, "", f"cannot read waypoint file ({err.strerror})") from None
+    if b"\0" in text:
+        raise ScenarioError(name, "", "not a text CSV file (binary content)")
+    try:
+        lines = text.decode("utf-8-sig").splitlines()
+    except UnicodeDecodeError:
+        raise ScenarioError(name, "", "not a UTF-8 text CSV file") from None
+    rows = [(n, row) for n, row in enumerate(csv.reader(lines), start=1) if any(c.strip() for c in row)]
+    if not rows:
+        raise ScenarioError(name, "", "empty file: expected a header 'x,y' and at least two waypoints")
+    line, head = rows[0]
+    if [c.strip().lower() for c in head] != ["x", "y"]:
+        raise ScenarioError(name, f"line {line}", f"header must be 'x,y', got {','.join(head)!r}")
+    points = []
+    for line, row in rows[1:]:
+        if len(row) != 2:
+            raise ScenarioError(name, f"line {line}", f"expected 2 cells (x,y), got {len(row)}")
+        try:
+            x, y = (float(c) for c in row)
+        except ValueError:
+            raise ScenarioError(name, f"line {line}", f"non-numeric cell in {','.join(row)!r}") from None
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise ScenarioError(name, f"line {line}", "coordinates must be finite numbers (metres)")
+        if points and (x, y) == points[-1]:
+            raise ScenarioError(name, f"line {line}", f"waypoint ({x}, {y}) repeats the one before it")
+        points.append((x, y))
+    if len(points) < 2:
+        raise ScenarioError(name, "", f"a path needs at least 2 waypoints, got {len(points)}")
+    return np.array(points)

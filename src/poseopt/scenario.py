@@ -1,0 +1,422 @@
+"""Scenario files: load TOML, merge onto a base scenario, validate into typed objects.
+
+A scenario names a built-in scenario (``"paper"``) or a TOML file.  A file may start with
+``base = "paper"`` (or the path of another TOML file) and then lists only what it changes:
+tables merge key by key, values replace.  Every problem is a one-line :class:`ScenarioError`
+naming the file the offending value came from, the dotted field and what is allowed.
+"""
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from functools import cached_property
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from poseopt.errors import ScenarioError
+from poseopt.model import BodySpec, ChainSpec, DriveModel, JointSpec, Robot, build_robot, reduced_robot
+from poseopt.path import RampedFeed, ReferencePath, iso9283_waypoints, read_waypoints
+
+BUILTIN = ("paper",)
+_REFERENCE_KEYS = ("reference", "spacing", "center", "cube_edge")
+
+
+# --------------------------------------------------------------------------- typed settings
+@dataclass(frozen=True)
+class IKSettings:
+    """Method A, the iterative pseudo-inverse IK of eq. (4.4)."""
+
+    dt: float = 0.001  # [s] sample time
+    alpha: float = 1.0  # step size alpha_0 in (0, 1]
+    tol: float = 1e-10  # [m] residual that ends the iteration
+    max_iter: int = 50  # k_max per sample
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario: the robot, drives, path, timing law and method settings."""
+
+    name: str
+    description: str
+    source: str  # the file it was read from, or "built-in"
+    chain: ChainSpec
+    drives: DriveModel  # one entry per joint of the full chain
+    path: ReferencePath
+    timing: RampedFeed
+    start: dict[str, float]  # joints fixed at the start pose
+    ik: IKSettings
+    data: dict[str, Any] = field(repr=False, compare=False)  # the merged TOML, for reports
+
+    @cached_property
+    def robot(self) -> Robot:
+        """The full robot (5 joints on the reference scenario)."""
+        return build_robot(self.chain)
+
+    @cached_property
+    def reduced_robot(self) -> Robot:
+        """The robot without its additional kinematics (3 joints on the reference scenario)."""
+        return reduced_robot(self.chain)
+
+    def drives_for(self, robot: Robot) -> DriveModel:
+        """The drive model of the joints ``robot`` has."""
+        return self.drives.subset([self.chain.names.index(n) for n in robot.names])
+
+    @property
+    def digest(self) -> str:
+        """A hash of the merged scenario data (and the waypoints), stable across runs."""
+        text = json.dumps(self.data, sort_keys=True, default=str) + repr(self.path.waypoints.tobytes())
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+# --------------------------------------------------------------------------- loading
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load a built-in scenario by name or a TOML file by path, merged and validated."""
+    ref = str(name_or_path)
+    data, origin = _load_chain(ref, seen=())
+    label = f"{ref} (built-in)" if ref in BUILTIN else ref
+    if origin.file("name") != label:  # a derived file is named after itself, not its base
+        data["name"] = Path(ref).stem
+        origin.files["name"] = label
+    return _validate(data, origin, label)
+
+
+def _builtin_text(name: str) -> str:
+    return resources.files("poseopt.scenarios").joinpath(f"{name}.toml").read_text()
+
+
+def _load_chain(ref: str, seen: tuple[str, ...]) -> tuple[dict, _Origin]:
+    """Read one file (built-in or path), and recursively its ``base``; merge with provenance."""
+    if ref in BUILTIN:
+        label, text, folder = f"{ref} (built-in)", _builtin_text(ref), None
+    else:
+        path = Path(ref)
+        label = str(path)
+        if not path.exists():
+            known = ", ".join(BUILTIN)
+            raise ScenarioError(label, "", f"no such file, and not a built-in scenario ({known})")
+        try:
+            raw = path.read_bytes()
+            text = raw.decode("utf-8")
+        except (OSError, UnicodeDecodeError) as err:
+            raise ScenarioError(label, "", f"cannot read as a UTF-8 TOML file ({err})") from None
+        folder = path.parent
+    if label in seen:
+        raise ScenarioError(label, "base", "scenario bases form a cycle")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ScenarioError(label, "", f"malformed TOML: {err}") from None
+    waypoints = data.get("path", {}).get("waypoints") if isinstance(data.get("path"), dict) else None
+    if isinstance(waypoints, str) and folder is not None:
+        data["path"]["waypoints"] = str(folder / waypoints)  # relative to the TOML file
+    base = data.pop("base", None)
+    own = _Origin()
+    own.record(data, label)
+    if base is None:
+        return data, own
+    if not isinstance(base, str):
+        raise ScenarioError(label, "base", f"must be a scenario name or a TOML path, got {base!r}")
+    base_ref = base if base in BUILTIN or folder is None else str(folder / base)
+    merged, origin = _load_chain(base_ref, seen + (label,))
+    _merge(merged, data)
+    origin.update(own)
+    return merged, origin
+
+
+def _merge(into: dict, over: dict) -> None:
+    """Deep-merge ``over`` into ``into``: tables merge key by key, other values replace."""
+    if "path" in over and isinstance(over["path"], dict) and isinstance(into.get("path"), dict):
+        # A user path replaces the built-in reference path and vice versa.
+        if "waypoints" in over["path"]:
+            for key in _REFERENCE_KEYS:
+                into["path"].pop(key, None)
+        if "reference" in over["path"]:
+            into["path"].pop("waypoints", None)
+    for key, value in over.items():
+        if isinstance(value, dict) and isinstance(into.get(key), dict):
+            _merge(into[key], value)
+        else:
+            into[key] = copy.deepcopy(value)
+
+
+class _Origin:
+    """Which file each dotted key came from, so errors name the right file."""
+
+    def __init__(self) -> None:
+        self.files: dict[str, str] = {}
+
+    def record(self, data: dict, label: str, prefix: str = "") -> None:
+        for key, value in data.items():
+            dotted = f"{prefix}{key}"
+            self.files[dotted] = label
+            if isinstance(value, dict):
+                self.record(value, label, dotted + ".")
+
+    def update(self, other: _Origin) -> None:
+        self.files.update(other.files)
+
+    def file(self, dotted: str) -> str:
+        while dotted:
+            if dotted in self.files:
+                return self.files[dotted]
+            dotted = dotted.rpartition(".")[0]
+        return next(iter(self.files.values()), "scenario")
+
+
+# --------------------------------------------------------------------------- validation helpers
+class _Table:
+    """A TOML table being validated: typed getters that raise one-line errors, unknown-key check."""
+
+    def __init__(self, data: Any, path: str, origin: _Origin) -> None:
+        self.path, self.origin = path, origin
+        if not isinstance(data, dict):
+            self.fail("", f"must be a table, got {_kind(data)}")
+        self.data: dict = data
+        self.used: set[str] = set()
+
+    def fail(self, key: str, message: str) -> None:
+        dotted = f"{self.path}.{key}" if self.path and key else (self.path or key)
+        raise ScenarioError(self.origin.file(dotted), dotted, message)
+
+    def has(self, key: str) -> bool:
+        return key in self.data
+
+    def get(self, key: str, default: Any = None, required: bool = True) -> Any:
+        self.used.add(key)
+        if key not in self.data:
+            if required and default is None:
+                self.fail(key, "missing")
+            return default
+        return self.data[key]
+
+    def number(self, key: str, default: float | None = None, *, gt: float | None = None,
+               ge: float | None = None, le: float | None = None, unit: str = "") -> float:
+        value = self.get(key, default)
+        return self.check_number(key, value, gt=gt, ge=ge, le=le, unit=unit)
+
+    def check_number(self, key: str, value: Any, *, gt: float | None = None, ge: float | None = None,
+                     le: float | None = None, unit: str = "") -> float:
+        allowed = _allowed(gt, ge, le, unit)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            self.fail(key, f"must be a number{allowed}, got {_kind(value)}")
+        if not math.isfinite(value):
+            self.fail(key, f"must be a finite number{allowed}, got {value}")
+        if (gt is not None and not value > gt) or (ge is not None and not value >= ge) or (
+            le is not None and not value <= le
+        ):
+            self.fail(key, f"must be{allowed}, got {value:g}")
+        return float(value)
+
+    def integer(self, key: str, default: int, *, ge: int, le: int | None = None) -> int:
+        value = self.get(key, default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            self.fail(key, f"must be an integer{_allowed(None, ge, le, '')}, got {_kind(value)}")
+        return int(self.check_number(key, value, ge=ge, le=le))
+
+    def string(self, key: str, default: str | None = None, choices: tuple[str, ...] | None = None) -> str:
+        value = self.get(key, default)
+        if not isinstance(value, str):
+            self.fail(key, f"must be a string, got {_kind(value)}")
+        if choices is not None and value not in choices:
+            self.fail(key, f"must be one of {', '.join(map(repr, choices))}, got {value!r}")
+        return value
+
+    def vector(self, key: str, default: tuple | None = None, n: int = 2, unit: str = "m") -> tuple[float, ...]:
+        value = self.get(key, default)
+        if not isinstance(value, (list, tuple)) or len(value) != n:
+            self.fail(key, f"must be a list of {n} numbers [{unit}], got {_kind(value)}")
+        return tuple(self.check_number(key, v, unit=unit) for v in value)
+
+    def interval(self, key: str, unit: str) -> tuple[float, float]:
+        lo, hi = self.vector(key, unit=unit)
+        if not lo < hi:
+            self.fail(key, f"must be [lower, upper] with lower < upper, got [{lo:g}, {hi:g}]")
+        return lo, hi
+
+    def table(self, key: str, required: bool = True) -> _Table:
+        value = self.get(key, {} if not required else None, required=required)
+        return _Table(value, f"{self.path}.{key}" if self.path else key, self.origin)
+
+    def done(self) -> None:
+        unknown = [k for k in self.data if k not in self.used]
+        if unknown:
+            allowed = ", ".join(sorted(self.used)) or "none"
+            self.fail(unknown[0], f"unknown key (allowed here: {allowed})")
+
+
+def _kind(value: Any) -> str:
+    if isinstance(value, dict):
+        return "a table"
+    if isinstance(value, list):
+        return f"a list of {len(value)}"
+    if isinstance(value, str):
+        return f"the string {value!r}"
+    return f"{type(value).__name__} {value!r}"
+
+
+def _allowed(gt: float | None, ge: float | None, le: float | None, unit: str) -> str:
+    parts = []
+    if gt is not None:
+        parts.append(f"> {gt:g}")
+    if ge is not None:
+        parts.append(f">= {ge:g}")
+    if le is not None:
+        parts.append(f"<= {le:g}")
+    text = " and ".join(parts)
+    unit = f" {unit}" if unit and text else (f" [{unit}]" if unit else "")
+    return f" {text}{unit}" if text else unit
+
+
+# --------------------------------------------------------------------------- validation
+def _validate(data: dict, origin: _Origin, label: str) -> Scenario:
+    top = _Table(data, "", origin)
+    name = top.string("name", "scenario")
+    description = top.string("description", "")
+    chain = _chain(top.table("robot"))
+    drives = _drives(top.table("drives"), chain)
+    path = _path(top.table("path"))
+    timing_table = top.table("timing")
+    duration = timing_table.number("duration", gt=0.0, unit="s")
+    ramp = timing_table.number("ramp", 1.0, gt=0.0, unit="s")
+    if duration < 2 * ramp:
+        timing_table.fail("duration", f"must be >= 2 ramps = {2 * ramp:g} s, got {duration:g}")
+    timing_table.done()
+    start = _start(top.table("start", required=False), chain)
+    methods = top.table("methods", required=False)
+    ik_table = methods.table("ik", required=False)
+    ik = IKSettings(
+        dt=ik_table.number("dt", IKSettings.dt, gt=0.0, le=duration, unit="s"),
+        alpha=ik_table.number("alpha", IKSettings.alpha, gt=0.0, le=1.0),
+        tol=ik_table.number("tol", IKSettings.tol, gt=0.0, unit="m"),
+        max_iter=ik_table.integer("max_iter", IKSettings.max_iter, ge=1, le=10_000),
+    )
+    ik_table.done()
+    methods.done()
+    top.done()
+    return Scenario(
+        name=name,
+        description=description,
+        source=label,
+        chain=chain,
+        drives=drives,
+        path=path,
+        timing=RampedFeed(length=path.length, duration=duration, ramp=ramp),
+        start=start,
+        ik=ik,
+        data=data,
+    )
+
+
+def _chain(robot: _Table) -> ChainSpec:
+    gravity = robot.number("gravity", 9.81, ge=0.0, unit="m/s^2")
+    tcp = robot.vector("tcp", (0.0, 0.0))
+    joints_table = robot.table("joints")
+    if not joints_table.data:
+        joints_table.fail("", "needs at least one joint")
+    joints = []
+    for name in joints_table.data:
+        j = joints_table.table(name)
+        kind = j.string("type", choices=("revolute", "prismatic"))
+        unit, speed_unit, effort_unit = ("m", "m/s", "N") if kind == "prismatic" else ("rad", "rad/s", "N m")
+        lower, upper = j.interval("range", unit)
+        axis, axis_frame = (1.0, 0.0), "world"
+        if kind == "prismatic":
+            axis = j.vector("axis", unit="-")
+            if abs(math.hypot(*axis) - 1.0) > 1e-6:
+                j.fail("axis", f"must be a unit vector, got [{axis[0]:g}, {axis[1]:g}]")
+            axis_frame = j.string("axis_frame", "world", choices=("world", "local"))
+        joints.append(
+            JointSpec(
+                name=name, kind=kind, origin=j.vector("origin", (0.0, 0.0)), lower=lower, upper=upper,
+                max_speed=j.number("max_speed", gt=0.0, unit=speed_unit),
+                max_effort=j.number("max_effort", gt=0.0, unit=effort_unit),
+                axis=axis, axis_frame=axis_frame,
+            )
+        )
+        j.done()
+    names = [j.name for j in joints]
+    for i, j in enumerate(joints):  # a revolute joint needs a link of non-zero length after it
+        if j.kind != "revolute":
+            continue
+        nxt = joints[i + 1].origin if i + 1 < len(joints) else tcp
+        where = f"joints.{names[i + 1]}.origin" if i + 1 < len(joints) else "tcp"
+        if math.hypot(*nxt) <= 0.0:
+            robot.fail(where, f"link length after revolute joint {j.name!r} must be > 0 m, got 0")
+
+    bodies_table = robot.table("bodies")
+    if not bodies_table.data:
+        bodies_table.fail("", "needs at least one body")
+    bodies = []
+    for name in bodies_table.data:
+        b = bodies_table.table(name)
+        joint = b.string("joint", choices=tuple(names) + ("base",))
+        bodies.append(
+            BodySpec(
+                name=name, joint=None if joint == "base" else joint,
+                mass=b.number("mass", gt=0.0, unit="kg"),
+                com=b.vector("com", (0.0, 0.0)),
+                inertia=b.number("inertia", 0.0, ge=0.0, unit="kg m^2"),
+            )
+        )
+        b.done()
+    additional = robot.get("additional_joints", [], required=False)
+    if not isinstance(additional, list) or any(a not in names for a in additional):
+        robot.fail("additional_joints", f"must be a list of joint names from {names}, got {additional!r}")
+    if len(names) - len(additional) < 2:
+        robot.fail("additional_joints", "the robot without them needs at least 2 joints for a planar TCP task")
+    robot.done()
+    return ChainSpec(tuple(joints), tuple(bodies), tcp=tcp, gravity=gravity, additional_joints=tuple(additional))
+
+
+def _drives(table: _Table, chain: ChainSpec) -> DriveModel:
+    def per_joint(key: str, default: float, *, gt: float | None = None, ge: float | None = None) -> tuple:
+        value = table.get(key, default)
+        if isinstance(value, dict):
+            sub = _Table(value, f"{table.path}.{key}", table.origin)
+            base = sub.number("default", default, gt=gt, ge=ge)
+            out = tuple(sub.number(n, base, gt=gt, ge=ge) for n in chain.names)
+            sub.done()
+            return out
+        return (table.check_number(key, value, gt=gt, ge=ge),) * len(chain.joints)
+
+    drives = DriveModel(ka=per_joint("ka", 1e-5, ge=0.0), kb=per_joint("kb", 1.0, ge=0.0),
+                        gear=per_joint("gear", 1.0, gt=0.0))
+    table.done()
+    return drives
+
+
+def _path(table: _Table) -> ReferencePath:
+    if table.has("waypoints") and table.has("reference"):
+        table.fail("waypoints", "set either path.waypoints or path.reference, not both")
+    if table.has("waypoints"):
+        file = table.string("waypoints")
+        points = read_waypoints(Path(file))
+        source = file
+    else:
+        table.string("reference", choices=("iso9283",))
+        spacing = table.number("spacing", 0.01, gt=0.0, le=1.0, unit="m")
+        center = table.vector("center", (1.8, 1.0))
+        edge = table.number("cube_edge", 1.0, gt=0.0, unit="m")
+        points = iso9283_waypoints(center, edge, spacing)
+        source = "iso9283"
+    table.done()
+    return ReferencePath.from_waypoints(points, source=source)
+
+
+def _start(table: _Table, chain: ChainSpec) -> dict[str, float]:
+    q = table.get("q", {}, required=False)
+    sub = _Table(q, f"{table.path}.q", table.origin)
+    fixed = {}
+    for j in chain.joints:
+        if sub.has(j.name):
+            fixed[j.name] = sub.number(j.name)
+            if not j.lower <= fixed[j.name] <= j.upper:
+                sub.fail(j.name, f"must be within the joint range [{j.lower:g}, {j.upper:g}], got {fixed[j.name]:g}")
+    sub.done()
+    table.done()
+    return fixed

@@ -1,0 +1,57 @@
+"""The one result type every method returns."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.interpolate import CubicHermiteSpline
+
+
+@dataclass
+class Trajectory:
+    """Joint motion on a time grid, with the path parameter it follows.
+
+    Rows are samples.  ``weights`` are quadrature weights for integrals over the task,
+    sum(w_i f(t_i)) ~ integral of f dt; sampled methods use the trapezoidal rule, collocation
+    methods their own quadrature.  ``sample`` evaluates the motion between the rows: cubic
+    Hermite interpolation of (q, qd) and (s, sd) here; collocation methods override it with their
+    interval polynomials.
+    """
+
+    method: str
+    joint_names: list[str]
+    t: np.ndarray  # (N,) [s]
+    s: np.ndarray  # (N,) path parameter, arc length [m]
+    sd: np.ndarray  # (N,) [m/s]
+    q: np.ndarray  # (N, n)
+    qd: np.ndarray  # (N, n)
+    qdd: np.ndarray  # (N, n)
+    tau: np.ndarray  # (N, n) joint torque applied at the sample [N m] / [N]
+    weights: np.ndarray | None = None
+    info: dict[str, Any] = field(default_factory=dict)  # solver facts for the summary
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1] - self.t[0])
+
+    def quadrature_weights(self) -> np.ndarray:
+        if self.weights is not None:
+            return self.weights
+        dt = np.diff(self.t)
+        w = np.zeros_like(self.t)
+        w[:-1] += dt / 2
+        w[1:] += dt / 2
+        return w
+
+    def dense_times(self, per_interval: int = 10) -> np.ndarray:
+        """Every sample plus ``per_interval - 1`` equally spaced times inside each interval."""
+        frac = np.arange(per_interval) / per_interval
+        inner = (self.t[:-1, None] + np.diff(self.t)[:, None] * frac[None, :]).ravel()
+        return np.append(inner, self.t[-1])
+
+    def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(q, s) at arbitrary times inside the trajectory."""
+        q = CubicHermiteSpline(self.t, self.q, self.qd, axis=0)(t)
+        s = CubicHermiteSpline(self.t, self.s, self.sd)(t)
+        return q, s

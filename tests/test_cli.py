@@ -1,0 +1,68 @@
+"""The command line end to end on a short scenario: the output file contract."""
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from poseopt.cli import main
+from poseopt.report.files import trajectory_columns
+
+CHECK_OUTPUT = Path(__file__).resolve().parents[2] / "shared" / "tools" / "check-output"
+KEYS = ["method", "scenario", "joints", "duration_s", "energy_J", "energy_loss_J", "energy_mech_J", "rmse_m",
+        "rmse_dense_m", "max_error_dense_m", "energy_potential_change_J", "energy_no_regen_J", "solve_time_s"]
+
+
+def _check_folder(folder: Path, joints: list[str]) -> dict:
+    summary = json.loads((folder / "summary.json").read_text())
+    for key in KEYS:
+        assert key in summary
+    assert summary["joints"] == joints
+    with open(folder / "trajectory.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0] == trajectory_columns(joints)
+    data = np.array(rows[1:], float)
+    assert np.all(np.isfinite(data)) and np.all(np.diff(data[:, 0]) > 0)
+    # the CSV's own columns agree with the summary: P_w = P_loss + P_mech, E = trapezoid of P_w
+    p_w, p_loss, p_mech = data[:, -3], data[:, -2], data[:, -1]
+    assert np.allclose(p_w, p_loss + p_mech)
+    assert np.isclose(np.trapezoid(p_w, data[:, 0]), summary["energy_J"], rtol=1e-9)
+    err = np.hypot(data[:, -7] - data[:, -5], data[:, -6] - data[:, -4])
+    assert np.isclose(np.sqrt(np.mean(err**2)), summary["rmse_m"], rtol=1e-6, atol=1e-15)
+    if CHECK_OUTPUT.exists():
+        proc = subprocess.run([sys.executable, str(CHECK_OUTPUT), str(folder)], capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stdout
+    return summary
+
+
+def test_run_writes_the_contract(short_scenario, tmp_path, capsys):
+    out = tmp_path / "out" / "ik"
+    assert main(["run", str(short_scenario), "--method", "ik", "--out", str(out)]) == 0
+    assert "energy" in capsys.readouterr().out
+    summary = _check_folder(out, ["rail", "shoulder", "elbow"])
+    assert summary["method"] == "ik" and summary["scenario"] == "short"
+    assert summary["duration_s"] == 4.0 and summary["rmse_m"] < 1e-6
+
+
+def test_compare_writes_one_folder_per_method_and_a_table(short_scenario, tmp_path, capsys):
+    out = tmp_path / "cmp"
+    assert main(["compare", str(short_scenario), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "100.0 %" in printed and "energy J" in printed
+    _check_folder(out / "ik", ["rail", "shoulder", "elbow"])
+    assert (out / "comparison.txt").read_text().strip() in printed
+
+
+def test_same_scenario_gives_identical_files(short_scenario, tmp_path):
+    for name in ("a", "b"):
+        assert main(["run", str(short_scenario), "--method", "ik", "--out", str(tmp_path / name)]) == 0
+    assert (tmp_path / "a" / "trajectory.csv").read_bytes() == (tmp_path / "b" / "trajectory.csv").read_bytes()
+
+
+def test_validate_reference(capsys):
+    assert main(["validate", "paper"]) == 0
+    assert "3-joint and 5-joint" in capsys.readouterr().out
