@@ -44,8 +44,15 @@ def test_run_writes_the_contract(short_scenario, tmp_path, capsys):
     assert main(["run", str(short_scenario), "--method", "ik", "--out", str(out)]) == 0
     assert "energy" in capsys.readouterr().out
     summary = _check_folder(out, ["rail", "shoulder", "elbow"])
+    _check_figures(out)
     assert summary["method"] == "ik" and summary["scenario"] == "short"
     assert summary["duration_s"] == 4.0 and summary["rmse_m"] < 1e-6
+
+
+def _check_figures(folder: Path) -> None:
+    for name in ("fig3_poses", "fig4_states"):
+        assert (folder / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert "<svg" in (folder / f"{name}.svg").read_text()[:2000]
 
 
 def test_compare_writes_one_folder_per_method_and_a_table(short_scenario, tmp_path, capsys):
@@ -53,8 +60,12 @@ def test_compare_writes_one_folder_per_method_and_a_table(short_scenario, tmp_pa
     assert main(["compare", str(short_scenario), "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "100.0 %" in printed and "energy J" in printed
-    _check_folder(out / "ik", ["rail", "shoulder", "elbow"])
+    for method in ("ik", "energy-ik"):
+        _check_folder(out / method, ["rail", "shoulder", "elbow"])
+        _check_figures(out / method)
+    _check_figures(out)
     assert (out / "comparison.txt").read_text().strip() in printed
+    assert not list(out.rglob(".*.tmp"))  # no temporary file left behind
 
 
 def test_same_scenario_gives_identical_files(short_scenario, tmp_path):

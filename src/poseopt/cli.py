@@ -12,6 +12,7 @@ from poseopt import __version__, api
 from poseopt.errors import PoseoptError
 from poseopt.feasibility import check_reachable, start_pose
 from poseopt.methods import METHODS
+from poseopt.report.figures import write_ik_figures
 from poseopt.report.files import write_atomic, write_result
 from poseopt.report.tables import comparison_table
 from poseopt.scenario import load_scenario
@@ -49,6 +50,7 @@ def _run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     result = api.run(scenario, args.method)
     folder = write_result(result, args.out)
+    write_ik_figures([result], folder)
     s = result.summary()
     _warn_limits(args.method, s)
     print(f"{args.method}: energy {s['energy_J']:.1f} J (loss {s['energy_loss_J']:.1f} J, mech {s['energy_mech_J']:.1f} J), "
@@ -59,12 +61,15 @@ def _run(args: argparse.Namespace) -> int:
 
 def _compare(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
-    summaries = {}
+    summaries, results = {}, []
     for method in METHODS:
         result = api.run(scenario, method)
         write_result(result, args.out / method)
+        write_ik_figures([result], args.out / method)
+        results.append(result)
         summaries[method] = result.summary()
         _warn_limits(method, summaries[method])
+    write_ik_figures(results, args.out)
     table = comparison_table(summaries)
     write_atomic(args.out / "comparison.txt", table + "\n")
     print(f"scenario {scenario.name}: {scenario.description}")

@@ -38,6 +38,20 @@ class IKSettings:
 
 
 @dataclass(frozen=True)
+class EnergyIKSettings:
+    """Method B, the energy IK of eq. (4.15) (see methods/ik.py for the step)."""
+
+    dt: float = 0.001  # [s] sample time
+    alpha: float = 1.0  # step size alpha_0 of the primary task, in (0, 1]
+    k0: float = 2.0  # [1/s] rate at which the pose relaxes towards the nullspace minimum of w
+    speed_fraction: float = 0.5  # nullspace motion uses at most this share of each joint's max speed
+    accel_time: float = 0.5  # [s] nullspace speed may change by speed_fraction*max_speed per accel_time
+    range_margin: float = 0.02  # share of each joint range kept clear of the limits by the nullspace motion
+    tol: float = 1e-10  # [m]
+    max_iter: int = 50
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A validated scenario: the robot, drives, path, timing law and method settings."""
 
@@ -50,6 +64,7 @@ class Scenario:
     timing: RampedFeed
     start: dict[str, float]  # joints fixed at the start pose
     ik: IKSettings
+    energy_ik: EnergyIKSettings
     data: dict[str, Any] = field(repr=False, compare=False)  # the merged TOML, for reports
 
     @cached_property
@@ -296,6 +311,19 @@ def _validate(data: dict, origin: _Origin, label: str) -> Scenario:
         max_iter=ik_table.integer("max_iter", IKSettings.max_iter, ge=1, le=10_000),
     )
     ik_table.done()
+    b = methods.table("energy-ik", required=False)
+    d = EnergyIKSettings
+    energy_ik = EnergyIKSettings(
+        dt=b.number("dt", d.dt, gt=0.0, le=duration, unit="s"),
+        alpha=b.number("alpha", d.alpha, gt=0.0, le=1.0),
+        k0=b.number("k0", d.k0, ge=0.0, unit="1/s"),
+        speed_fraction=b.number("speed_fraction", d.speed_fraction, gt=0.0, le=1.0),
+        accel_time=b.number("accel_time", d.accel_time, gt=0.0, unit="s"),
+        range_margin=b.number("range_margin", d.range_margin, ge=0.0, le=0.45),
+        tol=b.number("tol", d.tol, gt=0.0, unit="m"),
+        max_iter=b.integer("max_iter", d.max_iter, ge=1, le=10_000),
+    )
+    b.done()
     methods.done()
     top.done()
     return Scenario(
@@ -308,6 +336,7 @@ def _validate(data: dict, origin: _Origin, label: str) -> Scenario:
         timing=RampedFeed(length=path.length, duration=duration, ramp=ramp),
         start=start,
         ik=ik,
+        energy_ik=energy_ik,
         data=data,
     )
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from poseopt.methods.ik import pseudo_inverse_ik
+from poseopt.methods.ik import energy_ik, pseudo_inverse_ik
 from poseopt.model import Robot
 from poseopt.scenario import Scenario
 from poseopt.trajectory import Trajectory
@@ -28,6 +28,10 @@ METHODS: dict[str, MethodSpec] = {
     "ik": MethodSpec(
         "ik", "A: IK", "reduced",
         lambda sc, robot, q0: pseudo_inverse_ik(robot, sc.path, sc.timing, q0, sc.ik, method="ik"),
+    ),
+    "energy-ik": MethodSpec(
+        "energy-ik", "B: Energy IK", "reduced",
+        lambda sc, robot, q0: energy_ik(robot, sc.path, sc.timing, q0, sc.energy_ik, method="energy-ik"),
     ),
 }
 

@@ -19,7 +19,7 @@ import numpy as np
 from poseopt.model import Robot
 from poseopt.path import RampedFeed, ReferencePath
 from poseopt.progress import progress
-from poseopt.scenario import IKSettings
+from poseopt.scenario import EnergyIKSettings, IKSettings
 from poseopt.trajectory import Trajectory
 
 
@@ -46,9 +46,55 @@ def differentiate(q: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return qd, qdd
 
 
-def _residual_and_jacobian(robot: Robot) -> ca.Function:
-    q, p = ca.SX.sym("q", robot.n), ca.SX.sym("p", 2)
-    return ca.Function("e_J", [q, p], [p - robot.forward_kinematics(q), robot.jacobian(q)])
+BARRIER_HEIGHT = 10.0  # barrier value at a joint limit, in units of the start pose's load w(q0)
+
+
+class _Terms:
+    """The per-sample model terms both IK methods need, in one CasADi call each."""
+
+    def __init__(self, robot: Robot, range_margin: float = 0.0) -> None:
+        q, p = ca.SX.sym("q", robot.n), ca.SX.sym("p", 2)
+        g = robot.gravity(q)
+        w = ca.dot(g, g)  # gravitational load, eq. (4.13)
+        self.tracking = ca.Function("e_J_M", [q, p], [p - robot.forward_kinematics(q), robot.jacobian(q), robot.mass_matrix(q)])
+        self.load = ca.Function("w", [q], [w, ca.gradient(w, q), ca.hessian(w, q)[0]])
+        # Joint-range barrier: zero inside, a cubic rising to BARRIER_HEIGHT across the outer
+        # `range_margin` share of each range, so the nullspace descent pushes joints back from
+        # their limits (w/w(q0) is of order 1, so the wall is ten times the whole load).
+        zone = max(range_margin, 1e-9) * (robot.upper - robot.lower)
+        depth = ca.fmax(0, ca.DM(robot.lower + zone) - q) + ca.fmax(0, q - ca.DM(robot.upper - zone))
+        b = BARRIER_HEIGHT * ca.sum1((depth / ca.DM(zone)) ** 3)
+        self.barrier = ca.Function("b", [q], [b, ca.gradient(b, q), ca.hessian(b, q)[0]])
+
+
+def weighted_pseudo_inverse(jac: np.ndarray, w_inv: np.ndarray) -> np.ndarray:
+    """J_W^+ = W^-1 J' (J W^-1 J')^-1, eq. (4.3); pass W^-1 (I for A, M^-1 for B)."""
+    wj = w_inv @ jac.T
+    return wj @ np.linalg.inv(jac @ wj)
+
+
+def _converge(terms: _Terms, q: np.ndarray, target: np.ndarray, alpha: float, tol: float, max_iter: int,
+              mass_weighted: bool) -> tuple[np.ndarray, int, bool]:
+    """Iterate q += alpha J_W^+ e until |e| < tol (eq. 4.4 with W = I, or the first term of 4.15)."""
+    for k in range(max_iter + 1):
+        e, jac, mass = (np.asarray(x) for x in terms.tracking(q, target))
+        e = e.ravel()
+        if np.linalg.norm(e) < tol:
+            return q, k, True
+        if k == max_iter:
+            return q, k, False
+        w_inv = np.linalg.inv(mass) if mass_weighted else np.eye(len(q))
+        q = q + alpha * weighted_pseudo_inverse(jac, w_inv) @ e
+    return q, max_iter, False  # pragma: no cover
+
+
+def _sampled_trajectory(robot: Robot, method: str, t: np.ndarray, s: np.ndarray, sd: np.ndarray, q: np.ndarray,
+                        info: dict) -> Trajectory:
+    """Finite differences and inverse dynamics (as the paper evaluates B, Sect. 5)."""
+    qd, qdd = differentiate(q, t)
+    tau = robot.inverse_dynamics(q, qd, qdd)
+    info["dt_s"] = float(t[1] - t[0])
+    return Trajectory(method, robot.names, t, s, sd, q, qd, qdd, tau, info=info)
 
 
 def pseudo_inverse_ik(robot: Robot, path: ReferencePath, timing: RampedFeed, q0: np.ndarray,
@@ -58,31 +104,167 @@ def pseudo_inverse_ik(robot: Robot, path: ReferencePath, timing: RampedFeed, q0:
     t = time_grid(timing.duration, settings.dt)
     s, sd, _ = timing.evaluate(t)
     targets = path.position(s)
-    e_and_j = _residual_and_jacobian(robot)
+    terms = _Terms(robot)
     q = np.empty((len(t), robot.n))
     qk = np.asarray(q0, float).copy()
     status: Counter[str] = Counter()
     iterations = np.zeros(len(t), int)
     for i in progress(range(len(t)), desc=f"{method}: samples", unit="sample"):
-        for k in range(settings.max_iter + 1):
-            e, jac = (np.asarray(x) for x in e_and_j(qk, targets[i]))
-            e = e.ravel()
-            if np.linalg.norm(e) < settings.tol:
-                status["converged"] += 1
-                break
-            if k == settings.max_iter:
-                status["max_iter"] += 1
-                break
-            # J_W^+ e with W = I: J' (J J')^-1 e, eq. (4.3)
-            qk = qk + settings.alpha * jac.T @ np.linalg.solve(jac @ jac.T, e)
-        iterations[i] = k
+        qk, iterations[i], ok = _converge(terms, qk, targets[i], settings.alpha, settings.tol, settings.max_iter, False)
+        status["converged" if ok else "max_iter"] += 1
         q[i] = qk
-    qd, qdd = differentiate(q, t)
-    tau = robot.inverse_dynamics(q, qd, qdd)
     info = {
         "solve_time_s": time.perf_counter() - started,
         "solver_status": dict(status),
         "ik_iterations": {"median": float(np.median(iterations)), "max": int(iterations.max())},
-        "dt_s": float(t[1] - t[0]),
     }
-    return Trajectory(method, robot.names, t, s, sd, q, qd, qdd, tau, info=info)
+    return _sampled_trajectory(robot, method, t, s, sd, q, info)
+
+
+def nullspace_descent(jac: np.ndarray, mass: np.ndarray, grad_w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The descent direction of w inside the nullspace of J, and the projector P.
+
+    P = I - J_M^+ J (eq. 4.6 with W = M) is an M-orthogonal projector: not symmetric, so
+    -P dw/dq is *not* in general a descent direction of w.  -P M^-1 dw/dq is: P M^-1 is
+    symmetric positive semi-definite, so dw/dq' (-P M^-1 dw/dq) <= 0, and J P = 0 keeps the TCP
+    still to first order.  (It is the steepest descent of w in the kinetic-energy metric M,
+    projected onto the self-motion.)
+    """
+    m_inv = np.linalg.inv(mass)
+    projector = np.eye(len(grad_w)) - weighted_pseudo_inverse(jac, m_inv) @ jac
+    return -projector @ m_inv @ grad_w, projector
+
+
+def _secondary_cost(terms: _Terms, q: np.ndarray, w_ref: float) -> tuple[np.ndarray, np.ndarray]:
+    """Gradient and Hessian of w(q)/w_ref + barrier(q): the load, kept off the joint limits."""
+    _, gw, hw = (np.asarray(x) for x in terms.load(q))
+    _, gb, hb = (np.asarray(x) for x in terms.barrier(q))
+    return gw.ravel() / w_ref + gb.ravel(), hw / w_ref + hb
+
+
+def _model_minimiser(d: np.ndarray, grad: np.ndarray, hess: np.ndarray, speed_cap: np.ndarray) -> np.ndarray:
+    """t* d, the minimiser of the quadratic model along the descent direction d.
+
+    Where the model is not convex along d, the step is as long as the speed cap allows in 1 s.
+    """
+    slope, curvature = float(grad @ d), float(d @ hess @ d)
+    if slope >= 0.0 or not np.any(d):
+        return np.zeros_like(d)
+    if curvature > 0.0:
+        return (-slope / curvature) * d
+    return d * _speed_scale(d, speed_cap)
+
+
+def _speed_scale(v: np.ndarray, cap: np.ndarray) -> float:
+    """The largest factor <= 1 that keeps |v_j| <= cap_j."""
+    return float(min(1.0, np.min(cap / np.maximum(np.abs(v), 1e-300))))
+
+
+def _stopping_speed(distance: np.ndarray, accel: np.ndarray, dt: float) -> np.ndarray:
+    """The largest speed v from which steps of v dt, then slowing by a dt per step, stop within d.
+
+    The discrete form of v = sqrt(2 a d): v dt + (v - a dt) dt + ... <= d.
+    """
+    step = accel * dt
+    return step * (np.sqrt(0.25 + 2.0 * np.maximum(distance, 0.0) / (step * dt)) - 0.5)
+
+
+def _within_bounds(v_null: np.ndarray, v_primary: np.ndarray, jac: np.ndarray, q: np.ndarray, robot: Robot,
+                   accel: np.ndarray, dt: float) -> np.ndarray:
+    """The nullspace velocity nearest to ``v_null`` that keeps the total joint velocity in bounds.
+
+    Bounds per joint: |qd_j| <= max speed, and qd_j towards a limit at distance d no faster than
+    sqrt(2 a_j d) (it can still stop there).  Where ``v_null`` already satisfies them (almost
+    always) it is returned unchanged; otherwise it is projected, in nullspace coordinates, onto
+    the intersection of the half-spaces (Dykstra's algorithm).  Infeasible bounds (the primary
+    task alone breaks them) leave the closest point found; the evaluation reports the excess.
+    """
+    safety = 1e-4 * (robot.upper - robot.lower)  # covers the first-order estimate of v_primary
+    upper = np.minimum(robot.max_speed, _stopping_speed(robot.upper - safety - q, accel, dt))
+    lower = np.maximum(-robot.max_speed, -_stopping_speed(q - robot.lower - safety, accel, dt))
+    total = v_primary + v_null
+    if np.all(total <= upper) and np.all(total >= lower):
+        return v_null
+    basis = np.linalg.svd(jac)[2][jac.shape[0]:].T  # orthonormal basis of null(J), (n, r)
+    rows = np.vstack([basis, -basis])  # rows a_k of a_k' c <= b_k
+    bound = np.concatenate([upper - v_primary, v_primary - lower])
+    c = basis.T @ v_null
+    corrections = np.zeros_like(rows)
+    norms = np.maximum(np.sum(rows**2, axis=1), 1e-300)
+    for _ in range(200):
+        previous = c.copy()
+        for k in range(len(rows)):
+            y = c + corrections[k]
+            c = y - max(0.0, float(rows[k] @ y - bound[k])) / norms[k] * rows[k]
+            corrections[k] = y - c
+        if np.max(np.abs(c - previous)) < 1e-12:
+            break
+    return basis @ c
+
+
+def energy_ik(robot: Robot, path: ReferencePath, timing: RampedFeed, q0: np.ndarray,
+              settings: EnergyIKSettings, method: str = "energy-ik") -> Trajectory:
+    """Method B: energy IK, eq. (4.15), as a rate- and range-limited descent of w = g'g.
+
+    At each sample, before the primary task is converged with J_M^+ (W = M, eq. 4.14-4.15):
+
+    1. d = -P M^-1 dw/dq, the nullspace descent direction (see :func:`nullspace_descent`);
+    2. its length normalised by the curvature of w along it, t* = -(dw/dq'd)/(d'H_w d): t* d is
+       the minimiser of the quadratic model of w along d, so no gain has to match the scale of
+       w (the "normalised gradient" the paper found it needed);
+    3. a nullspace velocity k0 t* d [1/s]: the pose relaxes towards the nullspace minimum with
+       time constant 1/k0, capped at ``speed_fraction`` of every joint's max speed, changing by
+       at most that per ``accel_time`` (no jumps in q-dot, so no torque spikes);
+    4. the nullspace velocity nearest to that which keeps every joint's total velocity (primary
+       task + nullspace) within its max speed and slow enough to stop before its limit at that
+       deceleration (:func:`_within_bounds`).
+
+    The descent is of w(q)/w(q0) + b(q): the load relative to the start pose's, plus a barrier
+    that is zero inside the ranges and rises to 10 across their outer ``range_margin`` share, so
+    the nullspace motion also holds every joint off its limits against the primary task.
+
+    k0 = 0 leaves only the M-weighted IK (minimum kinetic energy motion, eq. 4.14).
+    """
+    started = time.perf_counter()
+    t = time_grid(timing.duration, settings.dt)
+    dt = float(t[1] - t[0])
+    s, sd, _ = timing.evaluate(t)
+    targets = path.position(s)
+    terms = _Terms(robot, settings.range_margin)
+    speed_cap = settings.speed_fraction * robot.max_speed  # [m/s] or [rad/s]
+    accel_cap = speed_cap / settings.accel_time  # [m/s^2] or [rad/s^2]
+    w_ref = max(float(terms.load(q0)[0]), 1e-12)  # w is used relative to the start pose's load
+    q = np.empty((len(t), robot.n))
+    qk = np.asarray(q0, float).copy()
+    v_null = np.zeros(robot.n)
+    status: Counter[str] = Counter()
+    iterations = np.zeros(len(t), int)
+    for i in progress(range(len(t)), desc=f"{method}: samples", unit="sample"):
+        e, jac, mass = (np.asarray(x) for x in terms.tracking(qk, targets[i]))
+        jac_m = weighted_pseudo_inverse(jac, np.linalg.inv(mass))
+        projector = np.eye(robot.n) - jac_m @ jac
+        v_target = np.zeros(robot.n)
+        if settings.k0 > 0.0:
+            grad, hess = _secondary_cost(terms, qk, w_ref)
+            d, _ = nullspace_descent(jac, mass, grad)
+            v_target = settings.k0 * _model_minimiser(d, grad, hess, speed_cap)
+            v_target *= _speed_scale(v_target, speed_cap)
+        v_prev = projector @ v_null  # last sample's nullspace motion, in the current nullspace
+        change = (v_target - v_prev) * min(1.0, dt / settings.accel_time)  # first-order low-pass ...
+        v_null = projector @ (v_prev + np.clip(change, -accel_cap * dt, accel_cap * dt))  # ... acceleration-capped
+        # Hard bounds on the total joint velocity (primary task + nullspace motion): within the
+        # max speed, and slow enough to brake before each joint limit at the nullspace deceleration.
+        v_primary = jac_m @ e.ravel() / dt
+        v_null = _within_bounds(v_null, v_primary, jac, qk, robot, accel_cap, dt)
+        qk = qk + v_null * dt
+        qk, iterations[i], ok = _converge(terms, qk, targets[i], settings.alpha, settings.tol, settings.max_iter, True)
+        status["converged" if ok else "max_iter"] += 1
+        q[i] = qk
+    info = {
+        "solve_time_s": time.perf_counter() - started,
+        "solver_status": dict(status),
+        "ik_iterations": {"median": float(np.median(iterations)), "max": int(iterations.max())},
+        "gains": {"alpha": settings.alpha, "k0": settings.k0, "speed_fraction": settings.speed_fraction,
+                  "accel_time": settings.accel_time},
+    }
+    return _sampled_trajectory(robot, method, t, s, sd, q, info)

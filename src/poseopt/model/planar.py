@@ -98,6 +98,8 @@ def build_robot(chain: ChainSpec, locked: dict[str, float] | None = None) -> Rob
         else:
             axis = ca.DM(j.axis)
             pos = pos + qj * (axis if j.axis_frame == "world" else _rot(ang) @ axis)
+            points.append(pos)  # where the prismatic joint has moved its frame (the cart)
+            point_names.append(f"{j.name}_end")
         frames[j.name] = (pos, ang)
     tcp = pos + _rot(ang) @ ca.DM(chain.tcp)
     if chain.additional_joints:  # the flange: where the additional kinematics are mounted

@@ -45,7 +45,8 @@ class Robot:
     gravity: ca.Function  # q -> g(q) = -dV/dq, (n,)                    eq. (2.1)
     potential_energy: ca.Function  # q -> V(q)
     kinetic_energy: ca.Function  # (q, qd) -> T = qd' M qd / 2          eq. (4.14)
-    key_points: ca.Function  # q -> (2, m) points to draw: base, joints, flange, TCP
+    key_points: ca.Function  # q -> (2, m) points to draw: base, each joint (and a prismatic joint's
+    #                          moved end, '<name>_end'), flange, TCP
     key_point_names: tuple[str, ...]
     locked: tuple[tuple[str, float], ...] = ()  # joints of the full chain held fixed here
 

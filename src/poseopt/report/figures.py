@@ -1,0 +1,118 @@
+"""The paper's figures, drawn from results (PNG and SVG).
+
+Fig. 3: the robot at several instants along the path, one panel per method.
+Fig. 4: the joint states over time and the gravitational load w(q) = g'g (eq. 4.13).
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+from matplotlib import colormaps
+from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
+
+if TYPE_CHECKING:
+    from poseopt.api import Result
+
+LABELS = {"ik": "A: IK", "energy-ik": "B: Energy IK", "mppo": "C: MPPO", "smppo": "D: sMPPO"}
+COLORS = {"ik": "tab:blue", "energy-ik": "tab:orange", "mppo": "tab:green", "smppo": "tab:red"}
+MAX_PLOT_POINTS = 4000
+
+
+def save(fig: Figure, folder: Path, name: str) -> list[Path]:
+    """Write ``name``.png and ``name``.svg atomically (temporary file, then rename)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for ext in ("png", "svg"):
+        target = folder / f"{name}.{ext}"
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{name}.", suffix=f".{ext}")
+        os.close(fd)
+        try:
+            fig.savefig(tmp, format=ext, dpi=150, bbox_inches="tight")
+            os.replace(tmp, target)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        written.append(target)
+    return written
+
+
+def _thin(n: int) -> np.ndarray:
+    return np.unique(np.linspace(0, n - 1, min(n, MAX_PLOT_POINTS)).round().astype(int))
+
+
+def gravitational_load(result: Result) -> np.ndarray:
+    """w(q) = g(q)'g(q) at every sample, eq. (4.13) [N^2]."""
+    q = result.trajectory.q
+    g = np.asarray(result.robot.gravity.map(len(q))(q.T))
+    return np.sum(g**2, axis=0)
+
+
+def fig3_poses(results: Sequence[Result], instants: int = 9) -> Figure:
+    """The robot drawn at ``instants`` equally spaced times, one panel per method (paper Fig. 3)."""
+    fig = Figure(figsize=(7.0, 3.4 * len(results)), layout="constrained")
+    axes = fig.subplots(len(results), 1, squeeze=False)[:, 0]
+    for ax, result in zip(axes, results):
+        tr, robot = result.trajectory, result.robot
+        idx = np.linspace(0, len(tr.t) - 1, instants).round().astype(int)
+        pts = robot.points(tr.q[idx])
+        names = list(robot.key_point_names)
+        first = robot.joints[0]
+        if first.kind == "prismatic":  # the rail's stroke
+            stroke = robot.points(np.array([np.r_[first.lower, tr.q[0, 1:]], np.r_[first.upper, tr.q[0, 1:]]]))
+            k = names.index(f"{first.name}_end")
+            ax.plot(stroke[:, k, 0], stroke[:, k, 1], color="0.3", lw=3, solid_capstyle="butt", label="rail")
+        ax.plot(*result.evaluation.p_ref[_thin(len(tr.t))].T, color="0.6", lw=0.8, label="reference path")
+        chain = [i for i, n in enumerate(names) if n not in ("base", first.name)]
+        cmap = colormaps["viridis"]
+        for j, p in enumerate(pts):
+            c = cmap(j / max(1, len(idx) - 1))
+            ax.plot(p[chain, 0], p[chain, 1], "-o", color=c, lw=1.6, ms=2.5)
+            if first.kind == "prismatic":
+                cart = p[names.index(f"{first.name}_end")]
+                ax.add_patch(Rectangle((cart[0] - 0.15, cart[1] - 0.08), 0.3, 0.16, color=c, alpha=0.5))
+        ax.set_aspect("equal")
+        ax.set_title(f"{LABELS.get(result.method, result.method)}: robot at {instants} instants "
+                     f"(dark: t = 0, light: t = {tr.t[-1]:.0f} s)", fontsize=9)
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.legend(loc="upper right", fontsize=7)
+    return fig
+
+
+def fig4_states(results: Sequence[Result]) -> Figure:
+    """Joint states over time and the gravitational load w(q), per method (paper Fig. 4)."""
+    names = results[0].robot.names
+    fig = Figure(figsize=(7.0, 1.7 * (len(names) + 1)), layout="constrained")
+    axes = fig.subplots(len(names) + 1, 1, sharex=True)
+    for result in results:
+        tr = result.trajectory
+        k = _thin(len(tr.t))
+        style = {"color": COLORS.get(result.method), "label": LABELS.get(result.method, result.method), "lw": 1.2}
+        for ax, j in zip(axes, range(len(names))):
+            ax.plot(tr.t[k], tr.q[k, j], **style)
+        w = gravitational_load(result)
+        axes[-1].plot(tr.t[k], w[k], **style)
+    for ax, joint in zip(axes, results[0].robot.joints):
+        ax.set_ylabel(f"{joint.name} [{'m' if joint.kind == 'prismatic' else 'rad'}]")
+        ax.grid(alpha=0.3)
+    axes[-1].set_ylabel("w = g'g [N²]")
+    axes[-1].set_yscale("log")
+    axes[-1].grid(alpha=0.3)
+    axes[-1].set_xlabel("t [s]")
+    axes[0].legend(fontsize=8, loc="best")
+    axes[0].set_title("Joint states and gravitational load w(q)", fontsize=9)
+    return fig
+
+
+def write_ik_figures(results: Sequence[Result], folder: Path) -> list[Path]:
+    """Fig. 3 and Fig. 4 for the IK methods among ``results`` (those on the same robot)."""
+    chosen = [r for r in results if r.method in ("ik", "energy-ik")]
+    if not chosen:
+        return []
+    return save(fig3_poses(chosen), folder, "fig3_poses") + save(fig4_states(chosen), folder, "fig4_states")

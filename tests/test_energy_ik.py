@@ -1,0 +1,132 @@
+"""Method B: the nullspace step, the load gradient, and what each gain does."""
+from __future__ import annotations
+
+import dataclasses
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import poseopt
+from conftest import random_q
+from poseopt.methods.ik import nullspace_descent, weighted_pseudo_inverse
+
+
+def _terms(robot, q):
+    jac = np.asarray(robot.jacobian(q))
+    mass = np.asarray(robot.mass_matrix(q))
+    g = np.asarray(robot.gravity(q)).ravel()
+    return jac, mass, g
+
+
+def _grad_w(robot):
+    q = ca.SX.sym("q", robot.n)
+    g = robot.gravity(q)
+    w = ca.dot(g, g)
+    return ca.Function("w", [q], [w]), ca.Function("dw", [q], [ca.gradient(w, q)])
+
+
+def test_nullspace_projector_annihilated_by_jacobian(robot3, rng):
+    """J P = 0 for P = I - J_M^+ J, and J J_M^+ = I (eq. 4.6 with W = M)."""
+    for q in random_q(robot3, rng, 30):
+        jac, mass, _ = _terms(robot3, q)
+        jm = weighted_pseudo_inverse(jac, np.linalg.inv(mass))
+        assert np.allclose(jac @ jm, np.eye(2), atol=1e-10)
+        assert np.abs(jac @ (np.eye(3) - jm @ jac)).max() < 1e-10
+
+
+def test_load_gradient_equals_finite_differences(robot3, rng):
+    w, dw = _grad_w(robot3)
+    eps = 1e-6
+    for q in random_q(robot3, rng):
+        fd = np.array([(float(w(q + eps * e)) - float(w(q - eps * e))) / (2 * eps) for e in np.eye(3)])
+        assert np.allclose(np.asarray(dw(q)).ravel(), fd, rtol=1e-6, atol=1e-3)
+
+
+def test_nullspace_step_is_descent_and_keeps_tcp_to_first_order(robot3, rng):
+    w, dw = _grad_w(robot3)
+    for q in random_q(robot3, rng, 30):
+        jac, mass, _ = _terms(robot3, q)
+        grad = np.asarray(dw(q)).ravel()
+        d, projector = nullspace_descent(jac, mass, grad)
+        assert grad @ d <= 1e-12 * np.linalg.norm(grad) ** 2 / np.linalg.eigvalsh(mass).max()
+        assert np.abs(jac @ d).max() < 1e-9 * max(1.0, np.abs(d).max())
+        if grad @ d < -1e-9:
+            eps = 1e-4 / np.linalg.norm(d)
+            assert float(w(q + eps * d)) < float(w(q))
+            h0 = np.asarray(robot3.forward_kinematics(q)).ravel()
+            drift1 = np.linalg.norm(np.asarray(robot3.forward_kinematics(q + eps * d)).ravel() - h0)
+            drift2 = np.linalg.norm(np.asarray(robot3.forward_kinematics(q + 2 * eps * d)).ravel() - h0)
+            assert drift2 == pytest.approx(4 * drift1, rel=0.05, abs=1e-13)  # second order: TCP kept to first order
+
+
+def test_plain_projected_gradient_is_not_always_a_descent(robot3, rng):
+    """-P dw/dq with the non-symmetric M-projector can point uphill: why B uses -P M^-1 dw/dq."""
+    _, dw = _grad_w(robot3)
+    uphill = 0
+    for q in random_q(robot3, rng, 300):
+        jac, mass, _ = _terms(robot3, q)
+        grad = np.asarray(dw(q)).ravel()
+        projector = np.eye(3) - weighted_pseudo_inverse(jac, np.linalg.inv(mass)) @ jac
+        uphill += grad @ (-projector @ grad) > 0
+    assert uphill > 0
+
+
+@pytest.fixture(scope="module")
+def coarse(paper):
+    """The reference scenario at 5 ms samples (quick), A and B."""
+    sc = dataclasses.replace(paper, ik=dataclasses.replace(paper.ik, dt=0.005),
+                             energy_ik=dataclasses.replace(paper.energy_ik, dt=0.005))
+    return sc, poseopt.run(sc, "ik"), poseopt.run(sc, "energy-ik")
+
+
+def _mean_load(result):
+    q = result.trajectory.q
+    g = np.asarray(result.robot.gravity.map(len(q))(q.T))
+    return float(np.mean(np.sum(g**2, axis=0)))
+
+
+def test_energy_ik_lowers_load_and_energy_and_keeps_limits(coarse):
+    _, a, b = coarse
+    assert _mean_load(b) < 0.35 * _mean_load(a)
+    assert b.evaluation.energy_J < 0.5 * a.evaluation.energy_J
+    assert b.evaluation.error.max() < 1e-6
+    assert "position" not in b.evaluation.limit_violations
+    assert "speed" not in b.evaluation.limit_violations
+
+
+def test_k0_zero_is_the_mass_weighted_ik(coarse, robot3):
+    """Without the secondary task the motion has no M-nullspace part: (I - J_M^+ J) qd = 0."""
+    sc, a, _ = coarse
+    no_null = poseopt.run(dataclasses.replace(sc, energy_ik=dataclasses.replace(sc.energy_ik, k0=0.0)), "energy-ik")
+
+    def m_nullspace_share(tr):
+        worst = 0.0
+        for i in range(50, len(tr.t) - 50, 211):
+            jac, mass, _ = _terms(robot3, tr.q[i])
+            projector = np.eye(3) - weighted_pseudo_inverse(jac, np.linalg.inv(mass)) @ jac
+            worst = max(worst, np.linalg.norm(projector @ tr.qd[i]) / max(np.linalg.norm(tr.qd[i]), 1e-9))
+        return worst
+
+    assert m_nullspace_share(no_null.trajectory) < 1e-2  # O(dt) from the discrete warm-started iteration
+    assert m_nullspace_share(a.trajectory) > 0.1  # A's minimum-norm motion (W = I) is not M-minimal
+    assert no_null.evaluation.error.max() < 1e-6
+    assert np.abs(no_null.trajectory.q - a.trajectory.q).max() > 0.01  # W = M moves differently from W = I
+
+
+def test_larger_k0_relaxes_the_load_faster(short_scenario):
+    sc = poseopt.load_scenario(short_scenario)
+    loads = []
+    for k0 in (0.0, 0.3, 3.0):
+        r = poseopt.run(dataclasses.replace(sc, energy_ik=dataclasses.replace(sc.energy_ik, dt=0.005, k0=k0)), "energy-ik")
+        loads.append(_mean_load(r))
+    assert loads[0] > loads[1] > loads[2]
+
+
+def test_speed_fraction_caps_the_nullspace_speed(short_scenario):
+    sc = poseopt.load_scenario(short_scenario)
+    slow = dataclasses.replace(sc.energy_ik, dt=0.005, k0=50.0, speed_fraction=0.1)
+    r = poseopt.run(dataclasses.replace(sc, energy_ik=slow), "energy-ik")
+    a = poseopt.run(dataclasses.replace(sc, ik=dataclasses.replace(sc.ik, dt=0.005)), "ik")
+    # the cart (rail) mostly moves in the nullspace here: it stays under 10 % of 1 m/s plus the path's share
+    assert np.abs(r.trajectory.qd[:, 0]).max() < 0.1 + np.abs(a.trajectory.qd[:, 0]).max() + 0.02
