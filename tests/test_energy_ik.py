@@ -130,3 +130,19 @@ def test_speed_fraction_caps_the_nullspace_speed(short_scenario):
     a = poseopt.run(dataclasses.replace(sc, ik=dataclasses.replace(sc.ik, dt=0.005)), "ik")
     # the cart (rail) mostly moves in the nullspace here: it stays under 10 % of 1 m/s plus the path's share
     assert np.abs(r.trajectory.qd[:, 0]).max() < 0.1 + np.abs(a.trajectory.qd[:, 0]).max() + 0.02
+
+
+def test_alpha_damps_the_primary_task_without_changing_the_result(short_scenario):
+    """alpha < 1 takes more iterations per sample and still follows the path exactly.
+
+    The robot is redundant: a damped iteration ends at a slightly different point of the
+    self-motion manifold (second order in the step), so the poses agree closely, not exactly.
+    """
+    sc = poseopt.load_scenario(short_scenario)
+    runs = {}
+    for alpha in (1.0, 0.5):
+        settings = dataclasses.replace(sc.energy_ik, dt=0.005, alpha=alpha, max_iter=200)
+        runs[alpha] = poseopt.run(dataclasses.replace(sc, energy_ik=settings), "energy-ik")
+    assert runs[0.5].trajectory.info["ik_iterations"]["median"] > runs[1.0].trajectory.info["ik_iterations"]["median"]
+    assert runs[0.5].evaluation.error.max() < 1e-6
+    assert np.abs(runs[0.5].trajectory.q - runs[1.0].trajectory.q).max() < 1e-3
