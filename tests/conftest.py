@@ -41,6 +41,7 @@ def short_scenario(tmp_path: Path) -> Path:
     (tmp_path / "short.csv").write_text(SHORT_PATH)
     (tmp_path / "short.toml").write_text(
         'base = "paper"\nname = "short"\n[path]\nwaypoints = "short.csv"\n'
-        "[timing]\nduration = 4.0\nramp = 0.5\n[methods.ik]\ndt = 0.01\n"
+        "[timing]\nduration = 4.0\nramp = 0.5\n[methods.ik]\ndt = 0.01\n[methods.energy-ik]\ndt = 0.01\n"
+        "[methods.mppo]\nhorizon = 8\nh = 0.05\ndegree = 3\n"
     )
     return tmp_path / "short.toml"

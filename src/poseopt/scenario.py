@@ -52,6 +52,23 @@ class EnergyIKSettings:
 
 
 @dataclass(frozen=True)
+class MPPOSettings:
+    """Method C, model predictive pose optimisation (eq. 5.8-5.15)."""
+
+    h: float = 0.025  # [s] collocation interval
+    horizon: int = 65  # N_h intervals
+    degree: int = 4  # n_c, Lagrange polynomial degree on Radau points
+    formulation: str = "collocated"  # "collocated" (a torque per collocation point) | "paper" (eq. 5.8-5.14)
+    terminal_cost: str = "energy"  # "energy": holding power x remaining time - stored energy; "stored"; "none"
+    torque_smoothing: float = 1e-3  # [J] weight of sum ((tau_next - tau) / max_effort)^2
+    rest_after: float = 0.0  # [s] after the path's end, joints must be at rest from this delay on
+    settle_limit: float = 2.0  # [s] longest the run may go on after the path's end to come to rest
+    tol: float = 1e-6  # IPOPT tolerance
+    max_iter: int = 200  # IPOPT iterations per step
+    max_step_time: float = 30.0  # [s] wall time per step
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A validated scenario: the robot, drives, path, timing law and method settings."""
 
@@ -65,6 +82,7 @@ class Scenario:
     start: dict[str, float]  # joints fixed at the start pose
     ik: IKSettings
     energy_ik: EnergyIKSettings
+    mppo: MPPOSettings
     data: dict[str, Any] = field(repr=False, compare=False)  # the merged TOML, for reports
 
     @cached_property
@@ -324,6 +342,22 @@ def _validate(data: dict, origin: _Origin, label: str) -> Scenario:
         max_iter=b.integer("max_iter", d.max_iter, ge=1, le=10_000),
     )
     b.done()
+    c = methods.table("mppo", required=False)
+    m = MPPOSettings
+    mppo = MPPOSettings(
+        h=c.number("h", m.h, gt=0.0, le=1.0, unit="s"),
+        horizon=c.integer("horizon", m.horizon, ge=1, le=5000),
+        degree=c.integer("degree", m.degree, ge=1, le=9),
+        formulation=c.string("formulation", m.formulation, choices=("collocated", "paper")),
+        terminal_cost=c.string("terminal_cost", m.terminal_cost, choices=("energy", "stored", "none")),
+        torque_smoothing=c.number("torque_smoothing", m.torque_smoothing, ge=0.0, unit="J"),
+        rest_after=c.number("rest_after", m.rest_after, ge=0.0, unit="s"),
+        settle_limit=c.number("settle_limit", m.settle_limit, ge=0.0, unit="s"),
+        tol=c.number("tol", m.tol, gt=0.0),
+        max_iter=c.integer("max_iter", m.max_iter, ge=1, le=100_000),
+        max_step_time=c.number("max_step_time", m.max_step_time, gt=0.0, unit="s"),
+    )
+    c.done()
     methods.done()
     top.done()
     return Scenario(
@@ -337,6 +371,7 @@ def _validate(data: dict, origin: _Origin, label: str) -> Scenario:
         start=start,
         ik=ik,
         energy_ik=energy_ik,
+        mppo=mppo,
         data=data,
     )
 

@@ -55,3 +55,34 @@ class Trajectory:
         q = CubicHermiteSpline(self.t, self.q, self.qd, axis=0)(t)
         s = CubicHermiteSpline(self.t, self.s, self.sd)(t)
         return q, s
+
+
+@dataclass
+class CollocationTrajectory(Trajectory):
+    """A collocation result: rows at t_0 and every collocation point, plus each interval's polynomials.
+
+    ``states[k]`` holds the d + 1 state values [q, qd] of interval k (tau_0 = 0, then the
+    collocation points), ``h`` the interval length; ``sample`` evaluates the Lagrange polynomials,
+    so the tracking error can be checked between the collocation points (paper Fig. 7).
+    ``path_parameter`` gives s(t) exactly where the timing law is fixed (method C).
+    """
+
+    states: np.ndarray | None = None  # (K, d+1, 2n)
+    h: float = 0.0
+    colloc: Any = None  # methods.collocation.Collocation
+    path_parameter: Any = None  # callable t -> s, or None to interpolate the rows
+
+    def dense_times(self, per_interval: int = 10) -> np.ndarray:
+        k = np.arange(len(self.states))[:, None]
+        frac = np.arange(per_interval)[None, :] / per_interval
+        return np.append((self.t[0] + (k + frac) * self.h).ravel(), self.t[0] + len(self.states) * self.h)
+
+    def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        t = np.asarray(t, float)
+        k = np.clip(np.floor((t - self.t[0]) / self.h + 1e-12).astype(int), 0, len(self.states) - 1)
+        tau = (t - self.t[0]) / self.h - k
+        weights = self.colloc.state_weights(tau)  # (len(t), d+1)
+        n = self.q.shape[1]
+        q = np.einsum("tr,trx->tx", weights, self.states[k][:, :, :n])
+        s = self.path_parameter(t) if self.path_parameter is not None else np.interp(t, self.t, self.s)
+        return q, s

@@ -1,0 +1,316 @@
+"""Method C, MPPO: one horizon of the optimal control problem (eq. 5.8-5.15) as an NLP.
+
+The NLP is built here as an inspectable object (:class:`HorizonNLP`: variables, parameters,
+cost, constraints, bounds, and how to pack, unpack and shift them), separately from the solver
+(:class:`IpoptSolver`) and from the receding-horizon loop (``methods/receding.py``), so that
+solvers and transcriptions can be swapped under it.
+
+Per interval k = 0..N-1 of length h, on Radau points tau_1..tau_d (tau_d = 1):
+
+- states X_k,j = [q, qd] at tau_j, j = 1..d; X_k,0 is the previous interval's X_{k-1,d} (so the
+  continuity condition 5.12 holds by construction) and X_0,0 = x0, the measured state (5.11);
+- torques: ``collocated`` -- one per collocation point (the Lagrange polynomial through them);
+  ``paper`` -- one per interval, constant (eq. 5.8-5.14 exactly);
+- collocation of the dynamics, eq. (5.9) in its implicit form, at every collocation point:
+      sum_r C[r,j] q_r / h - qd_j = 0,
+      (M(q_j) sum_r C[r,j] qd_r / h + k(q_j, qd_j) - g(q_j) - tau_j) / tau_max = 0;
+- servo constraint p(s(t)) = h(q) (eq. 5.10): ``collocated`` at every collocation point,
+  ``paper`` at the interval boundaries t_{k+1} (tau_d = 1) only;
+- bounds on q, qd and tau at every collocation point (5.13-5.14);
+- cost: the Radau quadrature of P_w (eq. 5.15/5.18), a small penalty on torque changes between
+  consecutive torque values (against chatter), and a terminal cost c(x_N) standing for the rest
+  of the task: holding power at the terminal pose times the remaining path time, minus the
+  mechanical energy stored at the horizon's end (kinetic + potential).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from poseopt.methods.collocation import Collocation
+from poseopt.model import DriveModel, Robot
+from poseopt.scenario import MPPOSettings
+
+SERVO_SCALE = 1e3  # servo residuals in mm: IPOPT's tolerance then means micrometres
+COST_SCALE = 1e-2  # [1/J]: the horizon's energy (tens to hundreds of J) to order one
+
+
+@dataclass
+class HorizonNLP:
+    """One horizon's NLP: ``min f(x; p) s.t. lbg <= g(x; p) <= ubg, lbx <= x <= ubx``."""
+
+    robot: Robot
+    drives: DriveModel
+    settings: MPPOSettings
+    colloc: Collocation
+    x: ca.SX  # decision variables, interval-major
+    p: ca.SX  # parameters: x0, references, remaining time, stored-energy credit, previous torque
+    f: ca.SX  # cost (scaled by COST_SCALE)
+    g: ca.SX  # constraints, interval-major, all equalities
+    energy: ca.Function  # (x, p) -> the horizon's drive energy (quadrature of P_w) [J]
+    n_torques: int  # torque values per interval: d (collocated) or 1 (paper)
+
+    # ------------------------------------------------------------------ layout
+    @property
+    def n(self) -> int:
+        return self.robot.n
+
+    @property
+    def N(self) -> int:  # noqa: N802
+        return self.settings.horizon
+
+    @property
+    def d(self) -> int:
+        return self.colloc.degree
+
+    @property
+    def per_interval(self) -> int:
+        return self.d * 2 * self.n + self.n_torques * self.n
+
+    @property
+    def constraints_per_interval(self) -> int:
+        return self.g.numel() // self.N
+
+    @property
+    def lbg(self) -> np.ndarray:
+        return np.zeros(self.g.numel())
+
+    @property
+    def ubg(self) -> np.ndarray:
+        return np.zeros(self.g.numel())
+
+    def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(X: (N, d, 2n) collocation states, U: (N, n_torques, n) torques)."""
+        blocks = np.asarray(w, float).reshape(self.N, self.per_interval)
+        xs = blocks[:, : self.d * 2 * self.n].reshape(self.N, self.d, 2 * self.n)
+        us = blocks[:, self.d * 2 * self.n :].reshape(self.N, self.n_torques, self.n)
+        return xs, us
+
+    def pack(self, xs: np.ndarray, us: np.ndarray) -> np.ndarray:
+        return np.concatenate([xs.reshape(self.N, -1), us.reshape(self.N, -1)], axis=1).ravel()
+
+    def shift(self, w: np.ndarray, per: int | None = None) -> np.ndarray:
+        """Drop the first interval and repeat the last one (warm start of the next step)."""
+        per = per or self.per_interval
+        blocks = np.asarray(w, float).reshape(self.N, per)
+        return np.vstack([blocks[1:], blocks[-1:]]).ravel()
+
+    # ------------------------------------------------------------------ per-step data
+    def collocation_times(self, t0: float) -> np.ndarray:
+        """(N, d) times of the collocation points of the horizon starting at t0."""
+        k = np.arange(self.N)[:, None]
+        return t0 + (k + self.colloc.tau[None, 1:]) * self.settings.h
+
+    def parameters(self, x0: np.ndarray, references: np.ndarray, remaining: float, tau_prev: np.ndarray) -> np.ndarray:
+        """Parameter vector: x0, the references p(s(t_k,j)) (N, d, 2), remaining time, credit, last torque."""
+        return np.concatenate([x0, references.ravel(), [max(remaining, 0.0), float(remaining > 0.0)], tau_prev])
+
+    def bounds(self, t0: float, rest_from: float) -> tuple[np.ndarray, np.ndarray]:
+        """lbx, ubx: joint ranges, speeds and efforts; qd = 0 at interval ends later than ``rest_from``.
+
+        Rest is required at the interval boundaries only: at every collocation point it would
+        make q constant, and the servo constraints on the held end point linearly dependent.
+        The ``paper`` formulation gets no rest bounds: its servo constraint at the boundaries
+        fixes the hexapod's velocity by v_{k+1} = 2 (p_{k+1} - p_k) / h - v_k, which alternates
+        for ever once the TCP holds still, so rest would make every later step infeasible.
+        """
+        r = self.robot
+        lo_x = np.tile(np.concatenate([r.lower, -r.max_speed]), (self.N, self.d, 1))
+        hi_x = np.tile(np.concatenate([r.upper, r.max_speed]), (self.N, self.d, 1))
+        at_rest = self.collocation_times(t0) >= rest_from - 1e-12
+        at_rest[:, :-1] = False  # boundaries (tau_d = 1) only
+        if self.settings.formulation == "paper":
+            at_rest[:] = False
+        lo_x[at_rest, self.n :] = 0.0
+        hi_x[at_rest, self.n :] = 0.0
+        lo_u = np.tile(-r.max_effort, (self.N, self.n_torques, 1))
+        hi_u = np.tile(r.max_effort, (self.N, self.n_torques, 1))
+        return self.pack(lo_x, lo_u), self.pack(hi_x, hi_u)
+
+
+def build_horizon_nlp(robot: Robot, drives: DriveModel, settings: MPPOSettings) -> HorizonNLP:
+    """Transcribe one horizon of eq. (5.8)-(5.15) by Radau collocation (see the module doc)."""
+    n, d, big_n, h = robot.n, settings.degree, settings.horizon, settings.h
+    colloc = Collocation(d, "radau")
+    c_mat, b_w = colloc.C, colloc.B
+    n_tau = d if settings.formulation == "collocated" else 1
+    x0 = ca.SX.sym("x0", 2 * n)
+    refs = ca.SX.sym("refs", 2, big_n * d)  # p(s(t_k,j)), column k*d + j - 1
+    remaining = ca.SX.sym("remaining")  # [s] path time left after the horizon's end
+    credit = ca.SX.sym("credit")  # 1 while the task goes on past the horizon's end, else 0
+    tau_prev = ca.SX.sym("tau_prev", n)  # the torque applied last, for the smoothing term
+    tau_max = ca.DM(robot.max_effort)
+    mass_matrix, coriolis, gravity = robot.mass_matrix, robot.coriolis, robot.gravity
+    power = drives.power
+
+    w, g, cost, energy = [], [], ca.SX(0), ca.SX(0)
+    x_start = x0
+    last_tau = tau_prev
+    for k in range(big_n):
+        xs = [ca.SX.sym(f"X_{k}_{j}", 2 * n) for j in range(1, d + 1)]
+        us = [ca.SX.sym(f"U_{k}_{j}", n) for j in range(n_tau)]
+        w += xs + us
+        nodes = [x_start] + xs
+        dyn_q, dyn_qd, servo = [], [], []
+        for j in range(1, d + 1):
+            q_j, qd_j = nodes[j][:n], nodes[j][n:]
+            x_dot = sum(c_mat[r, j] * nodes[r] for r in range(d + 1)) / h  # eq. (5.9), left side
+            tau_j = us[j - 1] if n_tau == d else us[0]
+            dyn_q.append(x_dot[:n] - qd_j)
+            dyn_qd.append((mass_matrix(q_j) @ x_dot[n:] + coriolis(q_j, qd_j) - gravity(q_j) - tau_j) / tau_max)
+            if settings.formulation == "collocated" or j == d:
+                servo.append((robot.forward_kinematics(q_j) - refs[:, k * d + j - 1]) * SERVO_SCALE)
+            p_w = power(tau_j, qd_j)[0]
+            energy += h * b_w[j - 1] * p_w
+        for u in us:  # torque changes between consecutive torque values, against chatter
+            cost += settings.torque_smoothing * ca.sumsqr((u - last_tau) / tau_max)
+            last_tau = u
+        g += dyn_q + dyn_qd + servo
+        x_start = xs[-1]
+    q_end, qd_end = x_start[:n], x_start[n:]
+    terminal = ca.SX(0)
+    if settings.terminal_cost in ("energy", "stored"):
+        # Mechanical energy stored at the horizon's end can be fed back later (regeneration), so
+        # it is credited -- but only while the task goes on: what is still stored when the task
+        # ends is never recovered, so the last horizons see the true integral of P_w.
+        terminal -= credit * (robot.kinetic_energy(q_end, qd_end) + robot.potential_energy(q_end))
+    if settings.terminal_cost == "energy":
+        g_end = gravity(q_end)
+        holding = ca.sum1(ca.DM(drives.ka) / ca.DM(drives.gear) ** 2 * g_end**2)  # P_loss at rest, tau = -g
+        terminal += remaining * holding
+    cost += energy + terminal
+    x_all, p_all = ca.vertcat(*w), ca.vertcat(x0, ca.vec(refs), remaining, credit, tau_prev)
+    return HorizonNLP(
+        robot=robot, drives=drives, settings=settings, colloc=colloc,
+        x=x_all, p=p_all, f=cost * COST_SCALE, g=ca.vertcat(*g),
+        energy=ca.Function("horizon_energy", [x_all, p_all], [energy]),
+        n_torques=n_tau,
+    )
+
+
+# ---------------------------------------------------------------------- the solver
+@dataclass
+class Solution:
+    x: np.ndarray
+    lam_x: np.ndarray
+    lam_g: np.ndarray
+    status: str
+    success: bool
+    iterations: int
+    seconds: float
+    stats: dict[str, Any] = field(default_factory=dict)
+
+
+SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+class IpoptSolver:
+    """IPOPT on a :class:`HorizonNLP`: one instance for cold starts, one for warm starts."""
+
+    def __init__(self, nlp: HorizonNLP, options: dict[str, Any] | None = None) -> None:
+        self.nlp = nlp
+        s = nlp.settings
+        self.base = {
+            "print_level": 0, "sb": "yes", "tol": s.tol, "constr_viol_tol": s.tol, "max_iter": s.max_iter,
+            "max_wall_time": s.max_step_time, "mu_strategy": "adaptive",
+            "bound_relax_factor": 1e-10,  # IPOPT relaxes bounds by 1e-8 by default: results then leave them
+        }
+        self.base.update(options or {})
+        self._solvers: dict[bool, ca.Function] = {}
+
+    def _solver(self, warm: bool) -> ca.Function:
+        if warm not in self._solvers:
+            opts = dict(self.base)
+            if warm:
+                opts.update({"warm_start_init_point": "yes", "warm_start_bound_push": 1e-9,
+                             "warm_start_mult_bound_push": 1e-9, "mu_init": 1e-6})
+            problem = {"x": self.nlp.x, "p": self.nlp.p, "f": self.nlp.f, "g": self.nlp.g}
+            self._solvers[warm] = ca.nlpsol("mppo_horizon", "ipopt", problem, {"ipopt": opts, "print_time": False})
+        return self._solvers[warm]
+
+    def solve(self, guess: np.ndarray, p: np.ndarray, lbx: np.ndarray, ubx: np.ndarray,
+              lam_x: np.ndarray | None = None, lam_g: np.ndarray | None = None) -> Solution:
+        warm = lam_x is not None and lam_g is not None
+        solver = self._solver(warm)
+        args = {"x0": guess, "p": p, "lbx": lbx, "ubx": ubx, "lbg": self.nlp.lbg, "ubg": self.nlp.ubg}
+        if warm:
+            args.update({"lam_x0": lam_x, "lam_g0": lam_g})
+        started = time.perf_counter()
+        out = solver(**args)
+        seconds = time.perf_counter() - started
+        stats = solver.stats()
+        status = str(stats.get("return_status", "unknown"))
+        x = np.asarray(out["x"]).ravel()
+        return Solution(
+            x=x, lam_x=np.asarray(out["lam_x"]).ravel(), lam_g=np.asarray(out["lam_g"]).ravel(),
+            status=status, success=status in SUCCESS and bool(np.all(np.isfinite(x))),
+            iterations=int(stats.get("iter_count", -1)), seconds=seconds,
+        )
+
+
+# ---------------------------------------------------------------------- the method
+def mppo(robot: Robot, drives: DriveModel, path, timing, q0: np.ndarray, settings: MPPOSettings,
+         method: str = "mppo"):
+    """Method C: receding-horizon MPPO along the reference timing law; a CollocationTrajectory."""
+    from poseopt.methods.receding import run_receding
+    from poseopt.trajectory import CollocationTrajectory
+
+    started = time.perf_counter()
+    nlp = build_horizon_nlp(robot, drives, settings)
+    solver = IpoptSolver(nlp)
+    x0 = np.concatenate([q0, np.zeros(robot.n)])
+    run = run_receding(nlp, solver, path, timing, x0, label=method)
+    solve_time = time.perf_counter() - started
+    return assemble(nlp, run, timing.s, lambda t: timing.evaluate(t)[1], method, solve_time)
+
+
+def assemble(nlp: HorizonNLP, run, s_of_t, sd_of_t, method: str, solve_time: float):
+    """Rows at t_0 and every collocation point of the applied intervals, with their polynomials."""
+    from poseopt.trajectory import CollocationTrajectory
+
+    n, d, h, col = nlp.n, nlp.d, nlp.settings.h, nlp.colloc
+    states = np.array(run.states)  # (K, d+1, 2n)
+    torques = np.array(run.torques)  # (K, n_torques, n)
+    k_count = len(states)
+    times = [0.0]
+    qdd0 = (col.state_derivative_weights(0.0)[0] @ states[0][:, n:]) / h
+    tau0 = (col.control_weights(0.0)[0] @ torques[0]) if nlp.n_torques == d else torques[0, 0]
+    q, qd, qdd, tau, weights = [states[0, 0, :n]], [states[0, 0, n:]], [qdd0], [tau0], [0.0]
+    for k in range(k_count):
+        for j in range(1, d + 1):
+            times.append((k + col.tau[j]) * h)
+            q.append(states[k, j, :n])
+            qd.append(states[k, j, n:])
+            qdd.append(col.C[:, j] @ states[k][:, n:] / h)
+            tau.append(torques[k, j - 1] if nlp.n_torques == d else torques[k, 0])
+            weights.append(h * col.B[j - 1])
+    t = np.array(times)
+    q_arr, qd_arr = np.array(q), np.array(qd)
+    end_speed = float(np.linalg.norm(np.asarray(nlp.robot.jacobian(q_arr[-1])) @ qd_arr[-1]))
+    step_ms = 1e3 * np.array(run.step_seconds)
+    info = {
+        "solve_time_s": solve_time,
+        "steps": k_count,
+        "step_ms": {"median": float(np.median(step_ms)), "p95": float(np.percentile(step_ms, 95)),
+                    "max": float(step_ms.max())},
+        "ipopt_iterations": {"median": float(np.median(run.iterations)), "max": int(max(run.iterations))},
+        "solver_status": dict(run.status),
+        "retried_steps": run.retried,
+        "fallback_steps": run.fallback_steps,
+        "at_rest": run.at_rest,
+        "settle_time_s": run.settle_time,
+        "tcp_speed_end_m_s": end_speed,
+        "formulation": nlp.settings.formulation,
+        "terminal_cost": nlp.settings.terminal_cost,
+        "torque_smoothing": nlp.settings.torque_smoothing,
+        "h_s": h, "horizon": nlp.N, "degree": d,
+    }
+    return CollocationTrajectory(
+        method=method, joint_names=nlp.robot.names, t=t, s=s_of_t(t), sd=sd_of_t(t), q=q_arr, qd=qd_arr,
+        qdd=np.array(qdd), tau=np.array(tau), weights=np.array(weights), info=info,
+        states=states, h=h, colloc=col, path_parameter=s_of_t,
+    )

@@ -1,0 +1,135 @@
+"""The receding-horizon loop of MPPO (and later sMPPO), over any horizon NLP and solver.
+
+Each step: build the parameters for the horizon starting at the current time (the measured
+state x0, the references p(s(t)) at the collocation points, the remaining path time), solve
+warm-started from the previous solution shifted by one interval (primal and dual), apply the
+first interval, and shift.  A failed step is retried once from a cold initial guess (the
+pseudo-inverse IK along the horizon); if that fails too, the previous solution's next interval
+is applied and the step flagged.  The run ends when the path is done and every joint is at rest,
+or ``settle_limit`` seconds after the path's end (reported).
+"""
+from __future__ import annotations
+
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from poseopt.methods.ik import _converge, _Terms
+from poseopt.methods.mppo import HorizonNLP, IpoptSolver, Solution
+from poseopt.path import RampedFeed, ReferencePath
+from poseopt.progress import progress
+
+REST_SPEED = 1e-6  # [m/s], [rad/s]: every joint slower than this counts as at rest
+
+
+@dataclass
+class RecedingResult:
+    """What the loop applied: interval by interval, plus the solver's record."""
+
+    states: list[np.ndarray] = field(default_factory=list)  # (d+1, 2n) per applied interval
+    torques: list[np.ndarray] = field(default_factory=list)  # (n_torques, n) per applied interval
+    status: Counter = field(default_factory=Counter)  # final status of every step
+    retried: int = 0
+    fallback_steps: list[int] = field(default_factory=list)
+    step_seconds: list[float] = field(default_factory=list)
+    iterations: list[int] = field(default_factory=list)
+    planned_energy: list[float] = field(default_factory=list)  # each step's applied-interval energy
+    settle_time: float = 0.0  # [s] after the path's end until at rest
+    at_rest: bool = False
+
+
+def ik_guess(nlp: HorizonNLP, terms: _Terms, x0: np.ndarray, references: np.ndarray, t0: float) -> np.ndarray:
+    """A cold initial guess: pseudo-inverse IK through the horizon's references, FD velocities."""
+    n, d, big_n = nlp.n, nlp.d, nlp.N
+    times = np.concatenate([[t0], nlp.collocation_times(t0).ravel()])
+    q = np.empty((len(times), n))
+    q[0] = x0[:n]
+    for i, target in enumerate(references.reshape(-1, 2), start=1):
+        q[i], _, _ = _converge(terms, q[i - 1], target, 1.0, 1e-10, 30, False)
+    qd = np.gradient(q, times, axis=0, edge_order=2) if len(times) > 2 else np.zeros_like(q)
+    qd[0] = x0[n:]
+    xs = np.concatenate([q[1:], qd[1:]], axis=1).reshape(big_n, d, 2 * n)
+    holding = -np.asarray(nlp.robot.gravity.map(len(q) - 1)(q[1:].T)).T.reshape(big_n, d, n)  # tau = -g at rest
+    us = holding[:, d - nlp.n_torques:, :]  # every collocation point, or the interval's end
+    return nlp.pack(xs, np.clip(us, -nlp.robot.max_effort, nlp.robot.max_effort))
+
+
+def run_receding(nlp: HorizonNLP, solver: IpoptSolver, path: ReferencePath, timing: RampedFeed, x0: np.ndarray,
+                 label: str = "mppo") -> RecedingResult:
+    settings = nlp.settings
+    h, big_n, n = settings.h, nlp.N, nlp.n
+    terms = _Terms(nlp.robot)
+    result = RecedingResult()
+    end = timing.duration
+    steps_path = int(np.ceil(end / h - 1e-9))
+    max_steps = steps_path + int(np.ceil(settings.settle_limit / h - 1e-9))
+    x = np.asarray(x0, float).copy()
+    tau_prev = -np.asarray(nlp.robot.gravity(x[:n])).ravel()  # at rest: holding torque
+    previous: Solution | None = None
+    offset = 0  # intervals of `previous` already applied since it was solved
+    energy = 0.0
+    bar = progress(range(max_steps), desc=f"{label}: steps", unit="step")
+    for step in bar:
+        t0 = step * h
+        references = path.position(timing.s(nlp.collocation_times(t0).ravel())).reshape(big_n, nlp.d, 2)
+        p = nlp.parameters(x, references, end - (t0 + big_n * h), tau_prev)
+        lbx, ubx = nlp.bounds(t0, end + settings.rest_after)
+        started = time.perf_counter()
+        if previous is not None and previous.success:
+            sol = solver.solve(nlp.shift(previous.x), p, lbx, ubx, nlp.shift(previous.lam_x),
+                               _shift_duals(nlp, previous.lam_g))
+        else:
+            sol = solver.solve(ik_guess(nlp, terms, x, references, t0), p, lbx, ubx)
+        if not sol.success:
+            result.retried += 1
+            cold = solver.solve(ik_guess(nlp, terms, x, references, t0), p, lbx, ubx)
+            if cold.success or not previous:
+                sol = cold
+        result.step_seconds.append(time.perf_counter() - started)
+        result.iterations.append(sol.iterations)
+        result.status[sol.status] += 1
+        if sol.success or previous is None:
+            previous, offset = sol, 0
+        else:
+            offset += 1
+            result.fallback_steps.append(step)
+        xs, us = nlp.unpack(previous.x)
+        k = min(offset, big_n - 1)
+        interval_states = np.vstack([x[None, :], xs[k]])
+        result.states.append(interval_states)
+        result.torques.append(us[k].copy())
+        e_step = float(_interval_energy(nlp, interval_states, us[k]))
+        energy += e_step
+        result.planned_energy.append(e_step)
+        x = xs[k, -1].copy()
+        tau_prev = us[k, -1].copy()
+        if hasattr(bar, "set_postfix"):
+            bar.set_postfix(step_ms=f"{1e3 * result.step_seconds[-1]:.0f}", E_J=f"{energy:.0f}", refresh=False)
+        if t0 + h >= end - 1e-9 and np.all(np.abs(x[n:]) < REST_SPEED):
+            result.at_rest = True
+            result.settle_time = max(0.0, t0 + h - end)
+            break
+    else:
+        result.settle_time = settings.settle_limit
+    if hasattr(bar, "close"):
+        bar.close()
+    return result
+
+
+def _interval_energy(nlp: HorizonNLP, states: np.ndarray, torques: np.ndarray) -> float:
+    """Radau quadrature of P_w over one interval with the torques applied."""
+    n, d = nlp.n, nlp.d
+    total = 0.0
+    for j in range(1, d + 1):
+        tau = torques[j - 1] if nlp.n_torques == d else torques[0]
+        total += nlp.settings.h * nlp.colloc.B[j - 1] * float(nlp.drives.power(tau, states[j, n:])[0])
+    return total
+
+
+def _shift_duals(nlp: HorizonNLP, lam_g: np.ndarray) -> np.ndarray:
+    return nlp.shift(lam_g, per=nlp.constraints_per_interval)
+
+
+__all__ = ["RecedingResult", "ik_guess", "run_receding"]
