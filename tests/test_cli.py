@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from poseopt.cli import main
+from poseopt.methods.collocation import Collocation
 from poseopt.report.files import trajectory_columns
 
 CHECK_OUTPUT = Path(__file__).resolve().parents[2] / "shared" / "tools" / "check-output"
@@ -30,7 +31,12 @@ def _check_folder(folder: Path, joints: list[str]) -> dict:
     # the CSV's own columns agree with the summary: P_w = P_loss + P_mech, E = trapezoid of P_w
     p_w, p_loss, p_mech = data[:, -3], data[:, -2], data[:, -1]
     assert np.allclose(p_w, p_loss + p_mech)
-    assert np.isclose(np.trapezoid(p_w, data[:, 0]), summary["energy_J"], rtol=1e-9)
+    if "degree" in summary:  # collocation rows: t_0, then every collocation point; Radau weights h b_j
+        b = Collocation(summary["degree"]).B
+        weights = np.concatenate([[0.0], np.tile(summary["h_s"] * b, (len(p_w) - 1) // len(b))])
+        assert np.isclose(weights @ p_w, summary["energy_J"], rtol=1e-9)
+    else:
+        assert np.isclose(np.trapezoid(p_w, data[:, 0]), summary["energy_J"], rtol=1e-9)
     err = np.hypot(data[:, -7] - data[:, -5], data[:, -6] - data[:, -4])
     assert np.isclose(np.sqrt(np.mean(err**2)), summary["rmse_m"], rtol=1e-6, atol=1e-15)
     if CHECK_OUTPUT.exists():
@@ -49,8 +55,8 @@ def test_run_writes_the_contract(short_scenario, tmp_path, capsys):
     assert summary["duration_s"] == 4.0 and summary["rmse_m"] < 1e-6
 
 
-def _check_figures(folder: Path) -> None:
-    for name in ("fig3_poses", "fig4_states"):
+def _check_figures(folder: Path, names: tuple[str, ...] = ("fig3_poses", "fig4_states")) -> None:
+    for name in names:
         assert (folder / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert "<svg" in (folder / f"{name}.svg").read_text()[:2000]
 
@@ -60,10 +66,14 @@ def test_compare_writes_one_folder_per_method_and_a_table(short_scenario, tmp_pa
     assert main(["compare", str(short_scenario), "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "100.0 %" in printed and "energy J" in printed
-    for method in ("ik", "energy-ik"):
+    for method in ("ik", "energy-ik", "mppo-3joint"):
         _check_folder(out / method, ["rail", "shoulder", "elbow"])
-        _check_figures(out / method)
-    _check_figures(out)
+    summary = _check_folder(out / "mppo", ["rail", "shoulder", "elbow", "hex_x", "hex_y"])
+    assert summary["steps"] > 0 and set(summary["step_ms"]) == {"median", "p95", "max"}
+    assert sum(summary["solver_status"].values()) >= summary["steps"]
+    _check_figures(out / "energy-ik")
+    _check_figures(out / "mppo", ("fig6_paths", "fig7_errors", "fig8_states_energy"))
+    _check_figures(out, ("fig3_poses", "fig4_states", "fig6_paths", "fig7_errors", "fig8_states_energy"))
     assert (out / "comparison.txt").read_text().strip() in printed
     assert not list(out.rglob(".*.tmp"))  # no temporary file left behind
 

@@ -83,6 +83,11 @@ BAD = {
     "nan cell": (PAPER + '[path]\nwaypoints = "p.csv"\n', "x,y\n1.5,0.8\nnan,0.8\n", ["p.csv", "line 3", "finite"]),
     "three cells": (PAPER + '[path]\nwaypoints = "p.csv"\n', "x,y\n1.5,0.8,0\n", ["p.csv", "line 2", "2 cells"]),
     "wrong header": (PAPER + '[path]\nwaypoints = "p.csv"\n', "a,b\n1.5,0.8\n1.8,0.8\n", ["p.csv", "header must be 'x,y'"]),
+    "mppo bad formulation": (PAPER + '[methods.mppo]\nformulation = "exact"\n', None, ["methods.mppo.formulation", "'collocated'"]),
+    "mppo zero horizon": (PAPER + "[methods.mppo]\nhorizon = 0\n", None, ["methods.mppo.horizon", ">= 1"]),
+    "mppo negative h": (PAPER + "[methods.mppo]\nh = -0.025\n", None, ["methods.mppo.h", "> 0 and <= 1 s"]),
+    "mppo unknown key": (PAPER + "[methods.mppo]\nsolver = 3\n", None, ["methods.mppo.solver", "unknown key"]),
+    "energy-ik negative k0": (PAPER + "[methods.energy-ik]\nk0 = -1.0\n", None, ["methods.energy-ik.k0", ">= 0"]),
     "binary csv": (PAPER + '[path]\nwaypoints = "p.csv"\n', b"\x89PNG\r\n\x1a\n\x00\x00", ["p.csv", "binary"]),
 }
 

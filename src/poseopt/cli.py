@@ -12,7 +12,7 @@ from poseopt import __version__, api
 from poseopt.errors import PoseoptError
 from poseopt.feasibility import check_reachable, start_pose
 from poseopt.methods import METHODS
-from poseopt.report.figures import write_ik_figures
+from poseopt.report.figures import write_figures
 from poseopt.report.files import write_atomic, write_result
 from poseopt.report.tables import comparison_table
 from poseopt.scenario import load_scenario
@@ -27,7 +27,8 @@ def _parser() -> argparse.ArgumentParser:
     scen = "a built-in scenario name (paper) or the path of a scenario TOML file"
     p = sub.add_parser("run", help="run one method and write its result files")
     p.add_argument("scenario", help=scen)
-    p.add_argument("--method", required=True, choices=list(METHODS), help="the method to run")
+    p.add_argument("--method", required=True, choices=list(METHODS),
+                   help="the method to run (mppo-3joint: MPPO on the robot without its additional joints)")
     p.add_argument("--out", required=True, type=Path, help="output folder (trajectory.csv, summary.json)")
     p = sub.add_parser("compare", help="run every method, write one sub-folder each and print a table")
     p.add_argument("scenario", nargs="?", default="paper", help=scen + " (default: paper)")
@@ -50,7 +51,7 @@ def _run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     result = api.run(scenario, args.method)
     folder = write_result(result, args.out)
-    write_ik_figures([result], folder)
+    write_figures([result], folder)
     s = result.summary()
     _warn_limits(args.method, s)
     print(f"{args.method}: energy {s['energy_J']:.1f} J (loss {s['energy_loss_J']:.1f} J, mech {s['energy_mech_J']:.1f} J), "
@@ -65,11 +66,11 @@ def _compare(args: argparse.Namespace) -> int:
     for method in METHODS:
         result = api.run(scenario, method)
         write_result(result, args.out / method)
-        write_ik_figures([result], args.out / method)
+        write_figures([result], args.out / method)
         results.append(result)
         summaries[method] = result.summary()
         _warn_limits(method, summaries[method])
-    write_ik_figures(results, args.out)
+    write_figures(results, args.out)
     table = comparison_table(summaries)
     write_atomic(args.out / "comparison.txt", table + "\n")
     print(f"scenario {scenario.name}: {scenario.description}")

@@ -59,13 +59,16 @@ class MPPOSettings:
     horizon: int = 65  # N_h intervals
     degree: int = 4  # n_c, Lagrange polynomial degree on Radau points
     formulation: str = "collocated"  # "collocated" (a torque per collocation point) | "paper" (eq. 5.8-5.14)
-    terminal_cost: str = "energy"  # "energy": holding power x remaining time - stored energy; "stored"; "none"
+    terminal_cost: str = "energy"  # "energy": holding power x hold time - stored energy; "stored"; "none"
+    terminal_hold_time: float = 2.0  # [s] longest the terminal pose counts as held; 0: the remaining path time
     torque_smoothing: float = 1e-3  # [J] weight of sum ((tau_next - tau) / max_effort)^2
     rest_after: float = 0.0  # [s] after the path's end, joints must be at rest from this delay on
     settle_limit: float = 2.0  # [s] longest the run may go on after the path's end to come to rest
     tol: float = 1e-6  # IPOPT tolerance
     max_iter: int = 200  # IPOPT iterations per step
     max_step_time: float = 30.0  # [s] wall time per step
+    cold_max_iter: int = 3000  # IPOPT iterations for a cold start (the first step, retries)
+    cold_max_time: float = 300.0  # [s] wall time for a cold start
 
 
 @dataclass(frozen=True)
@@ -350,12 +353,15 @@ def _validate(data: dict, origin: _Origin, label: str) -> Scenario:
         degree=c.integer("degree", m.degree, ge=1, le=9),
         formulation=c.string("formulation", m.formulation, choices=("collocated", "paper")),
         terminal_cost=c.string("terminal_cost", m.terminal_cost, choices=("energy", "stored", "none")),
+        terminal_hold_time=c.number("terminal_hold_time", m.terminal_hold_time, ge=0.0, unit="s"),
         torque_smoothing=c.number("torque_smoothing", m.torque_smoothing, ge=0.0, unit="J"),
         rest_after=c.number("rest_after", m.rest_after, ge=0.0, unit="s"),
         settle_limit=c.number("settle_limit", m.settle_limit, ge=0.0, unit="s"),
         tol=c.number("tol", m.tol, gt=0.0),
         max_iter=c.integer("max_iter", m.max_iter, ge=1, le=100_000),
         max_step_time=c.number("max_step_time", m.max_step_time, gt=0.0, unit="s"),
+        cold_max_iter=c.integer("cold_max_iter", m.cold_max_iter, ge=1, le=1_000_000),
+        cold_max_time=c.number("cold_max_time", m.cold_max_time, gt=0.0, unit="s"),
     )
     c.done()
     methods.done()

@@ -10,7 +10,8 @@ Per interval k = 0..N-1 of length h, on Radau points tau_1..tau_d (tau_d = 1):
 - states X_k,j = [q, qd] at tau_j, j = 1..d; X_k,0 is the previous interval's X_{k-1,d} (so the
   continuity condition 5.12 holds by construction) and X_0,0 = x0, the measured state (5.11);
 - torques: ``collocated`` -- one per collocation point (the Lagrange polynomial through them);
-  ``paper`` -- one per interval, constant (eq. 5.8-5.14 exactly);
+  ``paper`` -- one per interval, constant (eq. 5.8-5.14 exactly); the NLP's variables are the
+  torques scaled by each joint's max effort (order one, like the states);
 - collocation of the dynamics, eq. (5.9) in its implicit form, at every collocation point:
       sum_r C[r,j] q_r / h - qd_j = 0,
       (M(q_j) sum_r C[r,j] qd_r / h + k(q_j, qd_j) - g(q_j) - tau_j) / tau_max = 0;
@@ -84,14 +85,16 @@ class HorizonNLP:
         return np.zeros(self.g.numel())
 
     def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(X: (N, d, 2n) collocation states, U: (N, n_torques, n) torques)."""
+        """(X: (N, d, 2n) collocation states, U: (N, n_torques, n) torques in N m / N)."""
         blocks = np.asarray(w, float).reshape(self.N, self.per_interval)
         xs = blocks[:, : self.d * 2 * self.n].reshape(self.N, self.d, 2 * self.n)
-        us = blocks[:, self.d * 2 * self.n :].reshape(self.N, self.n_torques, self.n)
+        us = blocks[:, self.d * 2 * self.n :].reshape(self.N, self.n_torques, self.n) * self.robot.max_effort
         return xs, us
 
     def pack(self, xs: np.ndarray, us: np.ndarray) -> np.ndarray:
-        return np.concatenate([xs.reshape(self.N, -1), us.reshape(self.N, -1)], axis=1).ravel()
+        """The NLP vector of states and (physical) torques: the inverse of :meth:`unpack`."""
+        scaled = np.asarray(us, float) / self.robot.max_effort
+        return np.concatenate([xs.reshape(self.N, -1), scaled.reshape(self.N, -1)], axis=1).ravel()
 
     def shift(self, w: np.ndarray, per: int | None = None) -> np.ndarray:
         """Drop the first interval and repeat the last one (warm start of the next step)."""
@@ -106,8 +109,16 @@ class HorizonNLP:
         return t0 + (k + self.colloc.tau[None, 1:]) * self.settings.h
 
     def parameters(self, x0: np.ndarray, references: np.ndarray, remaining: float, tau_prev: np.ndarray) -> np.ndarray:
-        """Parameter vector: x0, the references p(s(t_k,j)) (N, d, 2), remaining time, credit, last torque."""
-        return np.concatenate([x0, references.ravel(), [max(remaining, 0.0), float(remaining > 0.0)], tau_prev])
+        """Parameter vector: x0, the references p(s(t_k,j)) (N, d, 2), hold time, credit, last torque.
+
+        The terminal pose's holding power counts for the path time remaining after the horizon,
+        or at most ``terminal_hold_time`` when that is set (the time the robot would need to
+        move to a better pose: a shorter horizon cannot see that it may still do so later).
+        """
+        hold = max(remaining, 0.0)
+        if self.settings.terminal_hold_time > 0.0:
+            hold = min(hold, self.settings.terminal_hold_time)
+        return np.concatenate([x0, references.ravel(), [hold, float(remaining > 0.0)], tau_prev])
 
     def bounds(self, t0: float, rest_from: float) -> tuple[np.ndarray, np.ndarray]:
         """lbx, ubx: joint ranges, speeds and efforts; qd = 0 at interval ends later than ``rest_from``.
@@ -140,7 +151,7 @@ def build_horizon_nlp(robot: Robot, drives: DriveModel, settings: MPPOSettings) 
     n_tau = d if settings.formulation == "collocated" else 1
     x0 = ca.SX.sym("x0", 2 * n)
     refs = ca.SX.sym("refs", 2, big_n * d)  # p(s(t_k,j)), column k*d + j - 1
-    remaining = ca.SX.sym("remaining")  # [s] path time left after the horizon's end
+    remaining = ca.SX.sym("remaining")  # [s] how long the terminal pose counts as held (see parameters)
     credit = ca.SX.sym("credit")  # 1 while the task goes on past the horizon's end, else 0
     tau_prev = ca.SX.sym("tau_prev", n)  # the torque applied last, for the smoothing term
     tau_max = ca.DM(robot.max_effort)
@@ -152,8 +163,9 @@ def build_horizon_nlp(robot: Robot, drives: DriveModel, settings: MPPOSettings) 
     last_tau = tau_prev
     for k in range(big_n):
         xs = [ca.SX.sym(f"X_{k}_{j}", 2 * n) for j in range(1, d + 1)]
-        us = [ca.SX.sym(f"U_{k}_{j}", n) for j in range(n_tau)]
-        w += xs + us
+        scaled = [ca.SX.sym(f"U_{k}_{j}", n) for j in range(n_tau)]  # tau / tau_max
+        w += xs + scaled
+        us = [tau_max * u for u in scaled]
         nodes = [x_start] + xs
         dyn_q, dyn_qd, servo = [], [], []
         for j in range(1, d + 1):
@@ -223,11 +235,17 @@ class IpoptSolver:
         self._solvers: dict[bool, ca.Function] = {}
 
     def _solver(self, warm: bool) -> ca.Function:
+        """Warm starts (primal and dual from the shifted solution) and cold starts (a larger budget:
+        from a rough guess IPOPT creeps along a nearly flat, indefinite direction for hundreds of
+        iterations before it converges)."""
         if warm not in self._solvers:
             opts = dict(self.base)
             if warm:
                 opts.update({"warm_start_init_point": "yes", "warm_start_bound_push": 1e-9,
                              "warm_start_mult_bound_push": 1e-9, "mu_init": 1e-6})
+            else:
+                opts.update({"max_iter": self.nlp.settings.cold_max_iter,
+                             "max_wall_time": self.nlp.settings.cold_max_time})
             problem = {"x": self.nlp.x, "p": self.nlp.p, "f": self.nlp.f, "g": self.nlp.g}
             self._solvers[warm] = ca.nlpsol("mppo_horizon", "ipopt", problem, {"ipopt": opts, "print_time": False})
         return self._solvers[warm]
@@ -290,6 +308,7 @@ def assemble(nlp: HorizonNLP, run, s_of_t, sd_of_t, method: str, solve_time: flo
             weights.append(h * col.B[j - 1])
     t = np.array(times)
     q_arr, qd_arr = np.array(q), np.array(qd)
+    energy_fd = _paper_energy(nlp, t[::d], q_arr[::d])
     end_speed = float(np.linalg.norm(np.asarray(nlp.robot.jacobian(q_arr[-1])) @ qd_arr[-1]))
     step_ms = 1e3 * np.array(run.step_seconds)
     info = {
@@ -301,9 +320,11 @@ def assemble(nlp: HorizonNLP, run, s_of_t, sd_of_t, method: str, solve_time: flo
         "solver_status": dict(run.status),
         "retried_steps": run.retried,
         "fallback_steps": run.fallback_steps,
+        "unconverged_steps": run.unconverged_steps,
         "at_rest": run.at_rest,
         "settle_time_s": run.settle_time,
         "tcp_speed_end_m_s": end_speed,
+        "energy_paper_fd_J": energy_fd,
         "formulation": nlp.settings.formulation,
         "terminal_cost": nlp.settings.terminal_cost,
         "torque_smoothing": nlp.settings.torque_smoothing,
@@ -314,3 +335,18 @@ def assemble(nlp: HorizonNLP, run, s_of_t, sd_of_t, method: str, solve_time: flo
         qdd=np.array(qdd), tau=np.array(tau), weights=np.array(weights), info=info,
         states=states, h=h, colloc=col, path_parameter=s_of_t,
     )
+
+
+def _paper_energy(nlp: HorizonNLP, t: np.ndarray, q: np.ndarray) -> float:
+    """The paper's way of evaluating E: finite differences of q(t_k), inverse dynamics, trapezoid.
+
+    Reported beside the quadrature of the applied torques only to show the difference: it is the
+    energy of a different motion (the one the samples q(t_k) describe, not the one applied).
+    """
+    from poseopt.methods.ik import differentiate
+
+    if len(t) < 4:
+        return float("nan")
+    qd, qdd = differentiate(q, t)
+    tau = nlp.robot.inverse_dynamics(q, qd, qdd)
+    return float(np.trapezoid(nlp.drives.evaluate(tau, qd)["P_w"], t))

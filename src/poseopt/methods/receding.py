@@ -4,8 +4,9 @@ Each step: build the parameters for the horizon starting at the current time (th
 state x0, the references p(s(t)) at the collocation points, the remaining path time), solve
 warm-started from the previous solution shifted by one interval (primal and dual), apply the
 first interval, and shift.  A failed step is retried once from a cold initial guess (the
-pseudo-inverse IK along the horizon); if that fails too, the previous solution's next interval
-is applied and the step flagged.  The run ends when the path is done and every joint is at rest,
+pseudo-inverse IK along the horizon, with a larger iteration budget); if that fails too, the
+previous solution's next interval is applied and the step flagged.  Where no converged plan is
+left to fall back on, the best solution found is applied and the step flagged as unconverged.  The run ends when the path is done and every joint is at rest,
 or ``settle_limit`` seconds after the path's end (reported).
 """
 from __future__ import annotations
@@ -32,7 +33,8 @@ class RecedingResult:
     torques: list[np.ndarray] = field(default_factory=list)  # (n_torques, n) per applied interval
     status: Counter = field(default_factory=Counter)  # final status of every step
     retried: int = 0
-    fallback_steps: list[int] = field(default_factory=list)
+    fallback_steps: list[int] = field(default_factory=list)  # steps that applied something else
+    unconverged_steps: list[int] = field(default_factory=list)  # ... an unconverged solution
     step_seconds: list[float] = field(default_factory=list)
     iterations: list[int] = field(default_factory=list)
     planned_energy: list[float] = field(default_factory=list)  # each step's applied-interval energy
@@ -77,24 +79,26 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, path: ReferencePath, timi
         p = nlp.parameters(x, references, end - (t0 + big_n * h), tau_prev)
         lbx, ubx = nlp.bounds(t0, end + settings.rest_after)
         started = time.perf_counter()
-        if previous is not None and previous.success:
+        if previous is not None:
             sol = solver.solve(nlp.shift(previous.x), p, lbx, ubx, nlp.shift(previous.lam_x),
                                _shift_duals(nlp, previous.lam_g))
+            if not sol.success:  # retry once from a cold initial guess
+                result.retried += 1
+                sol = solver.solve(ik_guess(nlp, terms, x, references, t0), p, lbx, ubx)
         else:
             sol = solver.solve(ik_guess(nlp, terms, x, references, t0), p, lbx, ubx)
-        if not sol.success:
-            result.retried += 1
-            cold = solver.solve(ik_guess(nlp, terms, x, references, t0), p, lbx, ubx)
-            if cold.success or not previous:
-                sol = cold
         result.step_seconds.append(time.perf_counter() - started)
         result.iterations.append(sol.iterations)
         result.status[sol.status] += 1
-        if sol.success or previous is None:
+        if sol.success:
             previous, offset = sol, 0
-        else:
+        elif previous is not None and offset + 1 < big_n:  # apply the previous plan's next interval
             offset += 1
             result.fallback_steps.append(step)
+        else:  # nothing converged to fall back on: apply the best found, and say so
+            previous, offset = sol, 0
+            result.fallback_steps.append(step)
+            result.unconverged_steps.append(step)
         xs, us = nlp.unpack(previous.x)
         k = min(offset, big_n - 1)
         interval_states = np.vstack([x[None, :], xs[k]])

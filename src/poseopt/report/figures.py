@@ -116,3 +116,100 @@ def write_ik_figures(results: Sequence[Result], folder: Path) -> list[Path]:
     if not chosen:
         return []
     return save(fig3_poses(chosen), folder, "fig3_poses") + save(fig4_states(chosen), folder, "fig4_states")
+
+
+def _dense(result: Result, per_interval: int = 10) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t, q, s) on the dense grid of the trajectory (interval polynomials where it has them)."""
+    t = result.trajectory.dense_times(per_interval)
+    q, s = result.trajectory.sample(t)
+    return t, q, s
+
+
+def fig6_paths(result: Result, zoom: float = 0.12) -> Figure:
+    """TCP and flange paths (paper Fig. 6/9): the arm rounds corners, the hexapod follows them."""
+    fig = Figure(figsize=(9.0, 4.2), layout="constrained")
+    ax_all, ax_zoom = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.6, 1.0]})
+    _, q, _ = _dense(result)
+    tcp = result.robot.tcp(q)
+    names = result.robot.key_point_names
+    flange = result.robot.point("flange", q) if "flange" in names else tcp
+    ref = result.evaluation.p_ref
+    corner = _sharpest_corner(result)
+    for ax in (ax_all, ax_zoom):
+        ax.plot(ref[:, 0], ref[:, 1], color="0.6", lw=2.5, label="reference path")
+        ax.plot(flange[:, 0], flange[:, 1], color="tab:orange", lw=1.0, label="flange (arm)")
+        ax.plot(tcp[:, 0], tcp[:, 1], color="tab:blue", lw=0.8, ls="--", label="TCP (hexapod)")
+        ax.set_aspect("equal")
+        ax.set_xlabel("x [m]")
+    ax_all.set_ylabel("y [m]")
+    ax_all.set_title(f"{LABELS.get(result.method, result.method)}: TCP and flange paths", fontsize=9)
+    ax_zoom.set_xlim(corner[0] - zoom, corner[0] + zoom)
+    ax_zoom.set_ylim(corner[1] - zoom, corner[1] + zoom)
+    ax_zoom.set_title(f"around the corner at ({corner[0]:.2f}, {corner[1]:.2f}) m", fontsize=9)
+    ax_all.legend(fontsize=7, loc="upper left")
+    return fig
+
+
+def _sharpest_corner(result: Result) -> np.ndarray:
+    path = result.scenario.path
+    s = np.linspace(0.0, path.length, 20_000)
+    return path.position(s[np.argmax(np.linalg.norm(path.curvature_vector(s), axis=1))])
+
+
+def fig7_errors(results: Sequence[Result]) -> Figure:
+    """Tracking error e(t) on the dense grid, with its RMSE, per result (paper Fig. 7)."""
+    fig = Figure(figsize=(8.0, 3.6), layout="constrained")
+    ax = fig.subplots()
+    for result in results:
+        ev, info = result.evaluation, result.trajectory.info
+        label = (f"{LABELS.get(result.method, result.method)}, {info.get('formulation', '')}, "
+                 f"h = {1e3 * info.get('h_s', 0):.2f} ms: RMSE {ev.rmse_dense_m:.2e} m, max {ev.max_error_dense_m:.2e} m")
+        ax.semilogy(ev.t_dense, np.maximum(ev.error_dense, 1e-16), lw=0.6, label=label)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("e(t) = |p(s(t)) - h(q(t))| [m]")
+    ax.set_title("Tracking error between the collocation points (10 samples per interval)", fontsize=9)
+    ax.legend(fontsize=7, loc="lower right")
+    ax.grid(alpha=0.3, which="both")
+    return fig
+
+
+def fig8_states_energy(results: Sequence[Result]) -> Figure:
+    """Joint states over time and the cumulative energy E(t), per result (paper Fig. 8)."""
+    names: list[str] = []
+    for result in results:
+        names += [n for n in result.robot.names if n not in names]
+    joint_kind = {j.name: j.kind for r in results for j in r.robot.joints}
+    fig = Figure(figsize=(7.0, 1.5 * (len(names) + 1)), layout="constrained")
+    axes = fig.subplots(len(names) + 1, 1, sharex=True)
+    for result in results:
+        tr = result.trajectory
+        k = _thin(len(tr.t))
+        style = {"color": COLORS.get(result.method.split("-3")[0]), "lw": 1.1,
+                 "label": LABELS.get(result.method, result.method)}
+        for j, name in enumerate(result.robot.names):
+            axes[names.index(name)].plot(tr.t[k], tr.q[k, j], **style)
+        energy = np.cumsum(tr.quadrature_weights() * result.evaluation.P_w)
+        axes[-1].plot(tr.t[k], energy[k], **style)
+    for ax, name in zip(axes, names):
+        ax.set_ylabel(f"{name} [{'m' if joint_kind[name] == 'prismatic' else 'rad'}]")
+        ax.grid(alpha=0.3)
+    axes[-1].set_ylabel("E(t) [J]")
+    axes[-1].set_xlabel("t [s]")
+    axes[-1].grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    axes[0].set_title("Joint states and cumulative energy E(t)", fontsize=9)
+    return fig
+
+
+def write_figures(results: Sequence[Result], folder: Path) -> list[Path]:
+    """Every figure the given results allow: Fig. 3/4 (IK methods), Fig. 6/7 (MPPO), Fig. 8 (B and C)."""
+    written = write_ik_figures(results, folder)
+    mppo = [r for r in results if r.method.startswith("mppo")]
+    full = [r for r in mppo if r.method == "mppo"] or mppo
+    if full:
+        written += save(fig6_paths(full[0]), folder, "fig6_paths")
+        written += save(fig7_errors(mppo), folder, "fig7_errors")
+    b_and_c = [r for r in results if r.method in ("energy-ik", "mppo")] or mppo
+    if mppo and b_and_c:
+        written += save(fig8_states_energy(b_and_c), folder, "fig8_states_energy")
+    return written

@@ -1,0 +1,149 @@
+"""Method C (MPPO) on a short path with a small horizon: the physics of the collocation result."""
+from __future__ import annotations
+
+import dataclasses
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import poseopt
+from poseopt.methods.collocation import Collocation
+from poseopt.methods.mppo import build_horizon_nlp
+
+SETTINGS = {"horizon": 8, "h": 0.05, "degree": 3}
+
+
+@pytest.mark.parametrize("degree", [1, 2, 3, 4, 5])
+def test_collocation_differentiates_and_integrates_polynomials_exactly(degree):
+    col = Collocation(degree)
+    poly = np.polynomial.Polynomial(np.arange(1.0, degree + 2))  # degree d: represented exactly
+    values = poly(col.tau)
+    assert np.allclose(values @ col.C, poly.deriv()(col.tau), atol=1e-10)
+    assert np.isclose(values @ col.D, poly(1.0))
+    q2 = np.polynomial.Polynomial(np.arange(1.0, 2 * degree))  # degree 2d - 2: Radau quadrature exact
+    assert np.isclose(col.B @ q2(col.tau[1:]), q2.integ()(1.0) - q2.integ()(0.0))
+    assert col.tau[-1] == pytest.approx(1.0)
+
+
+@pytest.fixture(scope="module")
+def short(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("mppo")
+    (folder / "p.csv").write_text("x,y\n1.40,0.70\n1.55,0.70\n1.70,0.70\n1.70,0.85\n1.70,1.00\n")
+    (folder / "s.toml").write_text('base = "paper"\n[path]\nwaypoints = "p.csv"\n[timing]\nduration = 3.0\nramp = 0.5\n'
+                                   "[methods.energy-ik]\ndt = 0.005\n")
+    sc = poseopt.load_scenario(folder / "s.toml")
+    return dataclasses.replace(sc, mppo=dataclasses.replace(sc.mppo, **SETTINGS))
+
+
+@pytest.fixture(scope="module")
+def collocated(short):
+    return poseopt.run(short, "mppo")
+
+
+@pytest.fixture(scope="module")
+def paper_form(short):
+    return poseopt.run(dataclasses.replace(short, mppo=dataclasses.replace(short.mppo, formulation="paper")), "mppo")
+
+
+def test_nlp_derivatives_match_finite_differences(short, rng):
+    robot = short.robot
+    nlp = build_horizon_nlp(robot, short.drives_for(robot), dataclasses.replace(short.mppo, horizon=2))
+    jac = ca.Function("nlp_jacobian", [nlp.x, nlp.p], [ca.jacobian(nlp.g, nlp.x), ca.gradient(nlp.f, nlp.x)])
+    g = ca.Function("nlp_g", [nlp.x, nlp.p], [nlp.g, nlp.f])
+    lbx, ubx = nlp.bounds(0.0, 1e9)
+    x = rng.uniform(np.maximum(lbx, -1.0), np.minimum(ubx, 1.0))
+    p = rng.uniform(-1.0, 1.0, nlp.p.numel())
+    jg, gf = (np.asarray(v) for v in jac(x, p))
+    eps = 1e-6
+    for i in rng.choice(len(x), 12, replace=False):
+        e = np.zeros_like(x)
+        e[i] = eps
+        (g1, f1), (g0, f0) = (tuple(np.asarray(v).ravel() for v in g(x + s * e, p)) for s in (1, -1))
+        assert np.allclose(jg[:, i], (g1 - g0) / (2 * eps), rtol=1e-5, atol=1e-5)
+        assert np.isclose(gf.ravel()[i], (f1[0] - f0[0]) / (2 * eps), rtol=1e-5, atol=1e-6)
+
+
+def test_every_step_converged(collocated, paper_form):
+    for r in (collocated, paper_form):
+        info = r.trajectory.info
+        assert set(info["solver_status"]) <= {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
+        assert info["fallback_steps"] == []
+
+
+def test_servo_constraint_holds_at_every_collocation_point(collocated):
+    ev = collocated.evaluation
+    assert ev.error.max() < 1e-8
+
+
+def test_paper_servo_constraint_holds_at_every_boundary(paper_form):
+    d = paper_form.trajectory.info["degree"]
+    ev = paper_form.evaluation
+    assert ev.error[::d].max() < 1e-8  # row 0 and every interval's end (tau_d = 1)
+
+
+def test_collocated_robot_at_rest_at_the_end(collocated):
+    tr = collocated.trajectory
+    assert tr.info["at_rest"] and np.abs(tr.qd[-1]).max() < 1e-6
+    assert tr.t[-1] == pytest.approx(3.0, abs=1e-9)  # stopped by T: the limits allow it here
+
+
+def test_paper_formulation_bounces_and_leaves_the_path_between_boundaries(collocated, paper_form):
+    """The flaw the spec records: the hexapod's velocity alternates and never comes to rest."""
+    assert not paper_form.trajectory.info["at_rest"]
+    assert paper_form.trajectory.info["tcp_speed_end_m_s"] > 1e-3
+    assert paper_form.evaluation.rmse_dense_m > 10 * collocated.evaluation.rmse_dense_m
+    assert paper_form.evaluation.max_error_dense_m > 3 * collocated.evaluation.max_error_dense_m
+
+
+@pytest.mark.parametrize("which", ["collocated", "paper_form"])
+def test_forward_simulation_reproduces_each_interval(which, request):
+    """Integrating eq. (2.1) over each applied interval from its start state with its torque
+    (the Lagrange polynomial through the collocated values, or the constant) reaches its end state."""
+    result = request.getfixturevalue(which)
+    tr, robot = result.trajectory, result.robot
+    n, h, col = robot.n, tr.h, tr.colloc
+    fd = robot.forward_dynamics_function
+    d = col.degree
+    worst_tcp, worst_state = 0.0, 0.0
+    torques = tr.tau[1:].reshape(len(tr.states), d, n)
+    for k in range(0, len(tr.states), 3):
+        states = tr.states[k]
+        if tr.info["formulation"] == "collocated":
+            def tau_of(tau_unit, u=torques[k]):
+                return col.control_weights(tau_unit)[0] @ u
+        else:
+            def tau_of(tau_unit, u=torques[k][0]):
+                return u
+
+        def rhs(t, x):
+            return np.concatenate([x[n:], np.asarray(fd(x[:n], x[n:], tau_of(t / h))).ravel()])
+
+        sol = solve_ivp(rhs, (0.0, h), states[0], method="DOP853", rtol=1e-11, atol=1e-12)
+        end = sol.y[:, -1]
+        worst_state = max(worst_state, np.abs(end - states[-1]).max())
+        tcp = np.asarray(robot.forward_kinematics(end[:n])).ravel()
+        worst_tcp = max(worst_tcp, np.linalg.norm(tcp - np.asarray(robot.forward_kinematics(states[-1, :n])).ravel()))
+    assert worst_tcp < 1e-5  # well below the path accuracy of a machining robot (0.01 mm)
+    assert worst_state < 1e-3
+
+
+def test_bounds_hold(collocated, paper_form):
+    assert collocated.evaluation.limit_violations == {}
+    assert paper_form.evaluation.limit_violations == {}
+
+
+def test_mppo_uses_less_energy_than_energy_ik(short, collocated):
+    b = poseopt.run(short, "energy-ik")
+    assert collocated.evaluation.energy_J < b.evaluation.energy_J
+    assert collocated.evaluation.energy_loss_J < b.evaluation.energy_loss_J
+
+
+def test_energy_is_the_quadrature_of_applied_power(collocated):
+    """summary energy = sum of h b_j P_w over the collocation points; P_w = P_loss + P_mech."""
+    tr, ev = collocated.trajectory, collocated.evaluation
+    power = collocated.drives.evaluate(tr.tau, tr.qd)
+    assert np.isclose(tr.weights @ power["P_w"], ev.energy_J)
+    assert np.isclose(tr.weights.sum(), tr.duration)
+    assert np.isclose(ev.energy_mech_J, ev.energy_potential_change_J, rtol=1e-3, atol=0.5)  # rest to rest
