@@ -49,7 +49,7 @@ def differentiate(q: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]
 BARRIER_HEIGHT = 10.0  # barrier value at a joint limit, in units of the start pose's load w(q0)
 
 
-class _Terms:
+class IKTerms:
     """The per-sample model terms both IK methods need, in one CasADi call each."""
 
     def __init__(self, robot: Robot, range_margin: float = 0.0) -> None:
@@ -73,7 +73,7 @@ def weighted_pseudo_inverse(jac: np.ndarray, w_inv: np.ndarray) -> np.ndarray:
     return wj @ np.linalg.inv(jac @ wj)
 
 
-def _converge(terms: _Terms, q: np.ndarray, target: np.ndarray, alpha: float, tol: float, max_iter: int,
+def converge_pose(terms: IKTerms, q: np.ndarray, target: np.ndarray, alpha: float, tol: float, max_iter: int,
               mass_weighted: bool) -> tuple[np.ndarray, int, bool]:
     """Iterate q += alpha J_W^+ e until |e| < tol (eq. 4.4 with W = I, or the first term of 4.15)."""
     for k in range(max_iter + 1):
@@ -89,11 +89,17 @@ def _converge(terms: _Terms, q: np.ndarray, target: np.ndarray, alpha: float, to
 
 
 def _sampled_trajectory(robot: Robot, method: str, t: np.ndarray, s: np.ndarray, sd: np.ndarray, q: np.ndarray,
-                        info: dict) -> Trajectory:
-    """Finite differences and inverse dynamics (as the paper evaluates B, Sect. 5)."""
+                        started: float, status: Counter, iterations: np.ndarray, **extra: object) -> Trajectory:
+    """Finite differences and inverse dynamics (as the paper evaluates B, Sect. 5), and the IK record."""
     qd, qdd = differentiate(q, t)
     tau = robot.inverse_dynamics(q, qd, qdd)
-    info["dt_s"] = float(t[1] - t[0])
+    info = {
+        "solve_time_s": time.perf_counter() - started,
+        "solver_status": dict(status),
+        "ik_iterations": {"median": float(np.median(iterations)), "max": int(iterations.max())},
+        "dt_s": float(t[1] - t[0]),
+        **extra,
+    }
     return Trajectory(method, robot.names, t, s, sd, q, qd, qdd, tau, info=info)
 
 
@@ -104,21 +110,16 @@ def pseudo_inverse_ik(robot: Robot, path: ReferencePath, timing: RampedFeed, q0:
     t = time_grid(timing.duration, settings.dt)
     s, sd, _ = timing.evaluate(t)
     targets = path.position(s)
-    terms = _Terms(robot)
+    terms = IKTerms(robot)
     q = np.empty((len(t), robot.n))
     qk = np.asarray(q0, float).copy()
     status: Counter[str] = Counter()
     iterations = np.zeros(len(t), int)
     for i in progress(range(len(t)), desc=f"{method}: samples", unit="sample"):
-        qk, iterations[i], ok = _converge(terms, qk, targets[i], settings.alpha, settings.tol, settings.max_iter, False)
+        qk, iterations[i], ok = converge_pose(terms, qk, targets[i], settings.alpha, settings.tol, settings.max_iter, False)
         status["converged" if ok else "max_iter"] += 1
         q[i] = qk
-    info = {
-        "solve_time_s": time.perf_counter() - started,
-        "solver_status": dict(status),
-        "ik_iterations": {"median": float(np.median(iterations)), "max": int(iterations.max())},
-    }
-    return _sampled_trajectory(robot, method, t, s, sd, q, info)
+    return _sampled_trajectory(robot, method, t, s, sd, q, started, status, iterations)
 
 
 def nullspace_descent(jac: np.ndarray, mass: np.ndarray, grad_w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -135,7 +136,7 @@ def nullspace_descent(jac: np.ndarray, mass: np.ndarray, grad_w: np.ndarray) -> 
     return -projector @ m_inv @ grad_w, projector
 
 
-def _secondary_cost(terms: _Terms, q: np.ndarray, w_ref: float) -> tuple[np.ndarray, np.ndarray]:
+def _secondary_cost(terms: IKTerms, q: np.ndarray, w_ref: float) -> tuple[np.ndarray, np.ndarray]:
     """Gradient and Hessian of w(q)/w_ref + barrier(q): the load, kept off the joint limits."""
     _, gw, hw = (np.asarray(x) for x in terms.load(q))
     _, gb, hb = (np.asarray(x) for x in terms.barrier(q))
@@ -230,7 +231,7 @@ def energy_ik(robot: Robot, path: ReferencePath, timing: RampedFeed, q0: np.ndar
     dt = float(t[1] - t[0])
     s, sd, _ = timing.evaluate(t)
     targets = path.position(s)
-    terms = _Terms(robot, settings.range_margin)
+    terms = IKTerms(robot, settings.range_margin)
     speed_cap = settings.speed_fraction * robot.max_speed  # [m/s] or [rad/s]
     accel_cap = speed_cap / settings.accel_time  # [m/s^2] or [rad/s^2]
     w_ref = max(float(terms.load(q0)[0]), 1e-12)  # w is used relative to the start pose's load
@@ -257,14 +258,9 @@ def energy_ik(robot: Robot, path: ReferencePath, timing: RampedFeed, q0: np.ndar
         v_primary = jac_m @ e.ravel() / dt
         v_null = _within_bounds(v_null, v_primary, jac, qk, robot, accel_cap, dt)
         qk = qk + v_null * dt
-        qk, iterations[i], ok = _converge(terms, qk, targets[i], settings.alpha, settings.tol, settings.max_iter, True)
+        qk, iterations[i], ok = converge_pose(terms, qk, targets[i], settings.alpha, settings.tol, settings.max_iter, True)
         status["converged" if ok else "max_iter"] += 1
         q[i] = qk
-    info = {
-        "solve_time_s": time.perf_counter() - started,
-        "solver_status": dict(status),
-        "ik_iterations": {"median": float(np.median(iterations)), "max": int(iterations.max())},
-        "gains": {"alpha": settings.alpha, "k0": settings.k0, "speed_fraction": settings.speed_fraction,
-                  "accel_time": settings.accel_time},
-    }
-    return _sampled_trajectory(robot, method, t, s, sd, q, info)
+    gains = {"alpha": settings.alpha, "k0": settings.k0, "speed_fraction": settings.speed_fraction,
+             "accel_time": settings.accel_time, "range_margin": settings.range_margin}
+    return _sampled_trajectory(robot, method, t, s, sd, q, started, status, iterations, gains=gains)

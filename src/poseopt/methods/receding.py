@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from poseopt.methods.ik import _converge, _Terms
+from poseopt.methods.ik import converge_pose, IKTerms
 from poseopt.methods.mppo import HorizonNLP, IpoptSolver, Solution
 from poseopt.path import RampedFeed, ReferencePath
 from poseopt.progress import progress
@@ -42,14 +42,14 @@ class RecedingResult:
     at_rest: bool = False
 
 
-def ik_guess(nlp: HorizonNLP, terms: _Terms, x0: np.ndarray, references: np.ndarray, t0: float) -> np.ndarray:
+def ik_guess(nlp: HorizonNLP, terms: IKTerms, x0: np.ndarray, references: np.ndarray, t0: float) -> np.ndarray:
     """A cold initial guess: pseudo-inverse IK through the horizon's references, FD velocities."""
     n, d, big_n = nlp.n, nlp.d, nlp.N
     times = np.concatenate([[t0], nlp.collocation_times(t0).ravel()])
     q = np.empty((len(times), n))
     q[0] = x0[:n]
     for i, target in enumerate(references.reshape(-1, 2), start=1):
-        q[i], _, _ = _converge(terms, q[i - 1], target, 1.0, 1e-10, 30, False)
+        q[i], _, _ = converge_pose(terms, q[i - 1], target, 1.0, 1e-10, 30, False)
     qd = np.gradient(q, times, axis=0, edge_order=2) if len(times) > 2 else np.zeros_like(q)
     qd[0] = x0[n:]
     xs = np.concatenate([q[1:], qd[1:]], axis=1).reshape(big_n, d, 2 * n)
@@ -62,7 +62,7 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, path: ReferencePath, timi
                  label: str = "mppo") -> RecedingResult:
     settings = nlp.settings
     h, big_n, n = settings.h, nlp.N, nlp.n
-    terms = _Terms(nlp.robot)
+    terms = IKTerms(nlp.robot)
     result = RecedingResult()
     end = timing.duration
     steps_path = int(np.ceil(end / h - 1e-9))
