@@ -87,3 +87,15 @@ def test_same_scenario_gives_identical_files(short_scenario, tmp_path):
 def test_validate_reference(capsys):
     assert main(["validate", "paper"]) == 0
     assert "3-joint and 5-joint" in capsys.readouterr().out
+
+
+def test_paper_formulation_warns_that_it_never_comes_to_rest(short_scenario, tmp_path, capsys):
+    """The flaw of eq. 5.8-5.14 is reported, not hidden: a warning line and the summary say so."""
+    f = tmp_path / "paper_form.toml"
+    f.write_text(f'base = "{short_scenario.name}"\n[methods.mppo]\nformulation = "paper"\nsettle_limit = 0.5\n')
+    assert main(["run", str(f), "--method", "mppo", "--out", str(tmp_path / "c")]) == 0
+    err = capsys.readouterr().err
+    assert "not at rest 0.5 s after the path's end" in err and "TCP speed left" in err
+    summary = json.loads((tmp_path / "c" / "summary.json").read_text())
+    assert summary["at_rest"] is False and summary["tcp_speed_end_m_s"] > 1e-3
+    assert summary["formulation"] == "paper"

@@ -38,13 +38,26 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+OK_STATUS = ("converged", "Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
 def _warn_limits(method: str, summary: dict) -> None:
+    """One warning line for everything in a result that is not what was asked for."""
+    warn = lambda text: print(f"warning: {method}: {text}", file=sys.stderr)  # noqa: E731
     for kind, joints in summary["limit_violations"].items():
         worst = ", ".join(f"{j} by {v:.3g}" for j, v in joints.items())
-        print(f"warning: {method}: the trajectory exceeds the {kind} limits: {worst}", file=sys.stderr)
-    failed = {k: v for k, v in summary.get("solver_status", {}).items() if k != "converged"}
+        warn(f"the trajectory exceeds the {kind} limits: {worst}")
+    failed = {k: v for k, v in summary.get("solver_status", {}).items() if k not in OK_STATUS}
     if failed:
-        print(f"warning: {method}: not every sample converged: {failed}", file=sys.stderr)
+        warn(f"not every step converged: {failed}")
+    if summary.get("fallback_steps"):
+        warn(f"{len(summary['fallback_steps'])} steps applied a fallback (first at step {summary['fallback_steps'][0]}); "
+             f"{len(summary.get('unconverged_steps', []))} of them an unconverged solution")
+    if summary.get("at_rest") is False:
+        warn(f"not at rest {summary['settle_time_s']:g} s after the path's end; "
+             f"TCP speed left {summary['tcp_speed_end_m_s']:.3g} m/s")
+    if summary["max_error_m"] > 1e-6:
+        warn(f"the TCP leaves the path by up to {summary['max_error_m']:.3g} m at the samples")
 
 
 def _run(args: argparse.Namespace) -> int:
