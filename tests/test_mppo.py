@@ -10,7 +10,9 @@ from scipy.integrate import solve_ivp
 
 import poseopt
 from poseopt.methods.collocation import Collocation
-from poseopt.methods.mppo import build_horizon_nlp
+from poseopt.feasibility import start_pose
+from poseopt.methods.mppo import IpoptSolver, build_horizon_nlp
+from poseopt.methods.receding import run_receding
 
 SETTINGS = {"horizon": 8, "h": 0.05, "degree": 3}
 
@@ -147,3 +149,31 @@ def test_energy_is_the_quadrature_of_applied_power(collocated):
     assert np.isclose(tr.weights @ power["P_w"], ev.energy_J)
     assert np.isclose(tr.weights.sum(), tr.duration)
     assert np.isclose(ev.energy_mech_J, ev.energy_potential_change_J, rtol=1e-3, atol=0.5)  # rest to rest
+
+
+class _FailingSolver(IpoptSolver):
+    """IPOPT, except that the solves of the chosen steps report a failure."""
+
+    def __init__(self, nlp, fail_calls):
+        super().__init__(nlp)
+        self.calls, self.fail_calls = 0, set(fail_calls)
+
+    def solve(self, *args, **kwargs):
+        sol = super().solve(*args, **kwargs)
+        self.calls += 1
+        if self.calls in self.fail_calls:
+            return dataclasses.replace(sol, status="Injected_Failure", success=False)
+        return sol
+
+
+def test_failed_step_is_retried_then_falls_back_and_is_counted(short):
+    robot = short.robot
+    nlp = build_horizon_nlp(robot, short.drives_for(robot), short.mppo)
+    solver = _FailingSolver(nlp, fail_calls={4, 5})  # step 3: the warm solve and its cold retry fail
+    q0 = start_pose(short, robot)
+    run = run_receding(nlp, solver, short.path, short.timing, np.concatenate([q0, np.zeros(robot.n)]))
+    assert run.status["Injected_Failure"] == 1 and run.retried == 1
+    assert run.fallback_steps == [3] and run.unconverged_steps == []
+    for before, after in zip(run.states[:-1], run.states[1:]):  # applied intervals join up
+        assert np.allclose(before[-1], after[0])
+    assert run.at_rest

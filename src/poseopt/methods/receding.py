@@ -37,7 +37,7 @@ class RecedingResult:
     unconverged_steps: list[int] = field(default_factory=list)  # ... an unconverged solution
     step_seconds: list[float] = field(default_factory=list)
     iterations: list[int] = field(default_factory=list)
-    planned_energy: list[float] = field(default_factory=list)  # each step's applied-interval energy
+    applied_energy: list[float] = field(default_factory=list)  # [J] each applied interval's energy
     settle_time: float = 0.0  # [s] after the path's end until at rest
     at_rest: bool = False
 
@@ -79,9 +79,10 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, path: ReferencePath, timi
         p = nlp.parameters(x, references, end - (t0 + big_n * h), tau_prev)
         lbx, ubx = nlp.bounds(t0, end + settings.rest_after)
         started = time.perf_counter()
-        if previous is not None:
-            sol = solver.solve(nlp.shift(previous.x), p, lbx, ubx, nlp.shift(previous.lam_x),
-                               _shift_duals(nlp, previous.lam_g))
+        if previous is not None:  # warm start: the last converged plan, shifted to the current step
+            shifts = offset + 1
+            sol = solver.solve(_shifted(nlp, previous.x, shifts), p, lbx, ubx, _shifted(nlp, previous.lam_x, shifts),
+                               _shifted(nlp, previous.lam_g, shifts, per=nlp.constraints_per_interval))
             if not sol.success:  # retry once from a cold initial guess
                 result.retried += 1
                 sol = solver.solve(ik_guess(nlp, terms, x, references, t0), p, lbx, ubx)
@@ -106,7 +107,7 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, path: ReferencePath, timi
         result.torques.append(us[k].copy())
         e_step = float(_interval_energy(nlp, interval_states, us[k]))
         energy += e_step
-        result.planned_energy.append(e_step)
+        result.applied_energy.append(e_step)
         x = xs[k, -1].copy()
         tau_prev = us[k, -1].copy()
         if hasattr(bar, "set_postfix"):
@@ -132,8 +133,11 @@ def _interval_energy(nlp: HorizonNLP, states: np.ndarray, torques: np.ndarray) -
     return total
 
 
-def _shift_duals(nlp: HorizonNLP, lam_g: np.ndarray) -> np.ndarray:
-    return nlp.shift(lam_g, per=nlp.constraints_per_interval)
+def _shifted(nlp: HorizonNLP, values: np.ndarray, times: int, per: int | None = None) -> np.ndarray:
+    """``values`` (interval-major, ``per`` entries an interval) shifted by ``times`` intervals."""
+    for _ in range(times):
+        values = nlp.shift(values, per=per)
+    return values
 
 
 __all__ = ["RecedingResult", "ik_guess", "run_receding"]
