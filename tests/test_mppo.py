@@ -177,3 +177,25 @@ def test_failed_step_is_retried_then_falls_back_and_is_counted(short):
     for before, after in zip(run.states[:-1], run.states[1:]):  # applied intervals join up
         assert np.allclose(before[-1], after[0])
     assert run.at_rest
+
+
+def test_offline_optimum_is_no_worse_than_the_receding_horizon(short, capsys, tmp_path):
+    """--horizon full: the whole task as one NLP from the MPC solution; same constraints, so its
+    energy cannot be higher than the receding horizon's (up to the tiny smoothing term)."""
+    from poseopt.cli import main
+
+    f = tmp_path / "s.toml"
+    f.write_text(f'base = "{short.source}"\n[methods.mppo]\nhorizon = 8\nh = 0.05\ndegree = 3\n')
+    assert main(["run", str(f), "--method", "mppo", "--horizon", "full", "--out", str(tmp_path / "full")]) == 0
+    assert "E_mpc / E_full" in capsys.readouterr().out
+    import json
+    s = json.loads((tmp_path / "full" / "summary.json").read_text())
+    assert s["horizon"] == "full" and s["solver_status"] == {"Solve_Succeeded": 1}
+    assert s["energy_full_J"] <= s["energy_mpc_J"] + 1e-3 and s["E_mpc_over_E_full"] >= 1.0 - 1e-6
+    assert s["energy_J"] == pytest.approx(s["energy_full_J"])
+    assert s["max_error_m"] < 1e-8 and s["at_rest"]
+
+
+def test_full_horizon_refused_for_ik_methods():
+    with pytest.raises(poseopt.PoseoptError, match="--horizon full needs"):
+        poseopt.run(poseopt.load_scenario("paper"), "ik", horizon="full")

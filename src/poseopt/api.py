@@ -68,13 +68,21 @@ def check(scenario: Scenario, method: str) -> None:
     check_reachable(scenario, robot_for(scenario, method))
 
 
-def run(scenario: Scenario, method: str) -> Result:
-    """Check, solve and evaluate one method on a scenario."""
+def run(scenario: Scenario, method: str, horizon: str = "receding") -> Result:
+    """Check, solve and evaluate one method on a scenario.
+
+    ``horizon="full"`` (MPPO only) solves the whole task as one NLP, started from the
+    receding-horizon solution: the optimum for the timing law, and E_mpc / E_full.
+    """
     if method not in METHODS:
         raise PoseoptError(f"unknown method {method!r}; available: {', '.join(METHODS)}")
+    spec = METHODS[method]
+    if horizon == "full" and spec.solve_offline is None:
+        raise PoseoptError(f"--horizon full needs a receding-horizon method (mppo, mppo-3joint), not {method!r}")
     robot = robot_for(scenario, method)
     check(scenario, method)
     q0 = start_pose(scenario, robot)
-    trajectory = METHODS[method].solve(scenario, robot, q0)
+    solve = spec.solve_offline if horizon == "full" else spec.solve
+    trajectory = solve(scenario, robot, q0)
     drives = scenario.drives_for(robot)
     return Result(method, scenario, robot, drives, trajectory, evaluate(trajectory, robot, drives, scenario.path))

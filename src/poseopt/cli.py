@@ -30,6 +30,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--method", required=True, choices=list(METHODS),
                    help="the method to run (mppo-3joint: MPPO on the robot without its additional joints)")
     p.add_argument("--out", required=True, type=Path, help="output folder (trajectory.csv, summary.json)")
+    p.add_argument("--horizon", choices=("receding", "full"), default="receding",
+                   help="MPPO: receding horizon (default) or the whole task as one NLP, started from it")
     p = sub.add_parser("compare", help="run every method, write one sub-folder each and print a table")
     p.add_argument("scenario", nargs="?", default="paper", help=scen + " (default: paper)")
     p.add_argument("--out", required=True, type=Path, help="output folder")
@@ -62,7 +64,7 @@ def _warn_limits(method: str, summary: dict) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
-    result = api.run(scenario, args.method)
+    result = api.run(scenario, args.method, horizon=args.horizon)
     folder = write_result(result, args.out)
     write_figures([result], folder)
     s = result.summary()
@@ -70,6 +72,9 @@ def _run(args: argparse.Namespace) -> int:
     print(f"{args.method}: energy {s['energy_J']:.1f} J (loss {s['energy_loss_J']:.1f} J, mech {s['energy_mech_J']:.1f} J), "
           f"RMSE {s['rmse_m']:.2e} m, max dense error {s['max_error_dense_m']:.2e} m, "
           f"solved in {s['solve_time_s']:.2f} s -> {folder}")
+    if "E_mpc_over_E_full" in s:
+        print(f"{args.method}: receding horizon {s['energy_mpc_J']:.1f} J, whole task as one NLP {s['energy_full_J']:.1f} J: "
+              f"E_mpc / E_full = {s['E_mpc_over_E_full']:.3f}")
     return 0
 
 

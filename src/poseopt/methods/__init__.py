@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from poseopt.methods.ik import energy_ik, pseudo_inverse_ik
-from poseopt.methods.mppo import mppo
+from poseopt.methods.mppo import mppo, mppo_offline
 from poseopt.model import Robot
 from poseopt.scenario import Scenario
 from poseopt.trajectory import Trajectory
@@ -23,7 +23,7 @@ class MethodSpec:
     label: str  # the paper's letter and name
     robot: str  # "reduced" | "full"
     solve: Callable[[Scenario, Robot, np.ndarray], Trajectory]
-    in_cli: bool = True  # offered by `poseopt run --method`; otherwise only a row of `compare`
+    solve_offline: Callable[[Scenario, Robot, np.ndarray], Trajectory] | None = None  # --horizon full
 
 
 METHODS: dict[str, MethodSpec] = {
@@ -38,11 +38,14 @@ METHODS: dict[str, MethodSpec] = {
     "mppo": MethodSpec(
         "mppo", "C: MPPO", "full",
         lambda sc, robot, q0: mppo(robot, sc.drives_for(robot), sc.path, sc.timing, q0, sc.mppo, method="mppo"),
+        lambda sc, robot, q0: mppo_offline(robot, sc.drives_for(robot), sc.path, sc.timing, q0, sc.mppo, method="mppo"),
     ),
     # The same MPPO without the hexapod: separates what the horizon saves from what the hexapod saves.
     "mppo-3joint": MethodSpec(
         "mppo-3joint", "C: MPPO, 3 joints", "reduced",
         lambda sc, robot, q0: mppo(robot, sc.drives_for(robot), sc.path, sc.timing, q0, sc.mppo, method="mppo-3joint"),
+        lambda sc, robot, q0: mppo_offline(robot, sc.drives_for(robot), sc.path, sc.timing, q0, sc.mppo,
+                                           method="mppo-3joint"),
     ),
 }
 

@@ -115,7 +115,7 @@ class HorizonNLP:
         or at most ``terminal_hold_time`` when that is set (the time the robot would need to
         move to a better pose: a shorter horizon cannot see that it may still do so later).
         """
-        hold = max(remaining, 0.0)
+        hold = max(remaining, 0.0)  # remaining < 0: the horizon covers the task's end
         if self.settings.terminal_hold_time > 0.0:
             hold = min(hold, self.settings.terminal_hold_time)
         return np.concatenate([x0, references.ravel(), [hold, float(remaining > 0.0)], tau_prev])
@@ -350,3 +350,53 @@ def _paper_energy(nlp: HorizonNLP, t: np.ndarray, q: np.ndarray) -> float:
     qd, qdd = differentiate(q, t)
     tau = nlp.robot.inverse_dynamics(q, qd, qdd)
     return float(np.trapezoid(nlp.drives.evaluate(tau, qd)["P_w"], t))
+
+
+def mppo_offline(robot: Robot, drives: DriveModel, path, timing, q0: np.ndarray, settings: MPPOSettings,
+                 method: str = "mppo"):
+    """Offline MPPO (``--horizon full``): the whole task as one NLP -- the optimum for this timing law.
+
+    It is started from the receding-horizon solution (a cold start of the whole path was seen to
+    stall in IPOPT's restoration phase), covers the same intervals (the path and the settling
+    after it), has no terminal cost (nothing is left after it) and the same bounds and rest
+    requirement.  Its summary reports both energies and E_mpc / E_full.
+    """
+    import dataclasses
+
+    from poseopt.methods.receding import RecedingResult
+
+    started = time.perf_counter()
+    mpc = mppo(robot, drives, path, timing, q0, settings, method=method)
+    steps = len(mpc.states)
+    full = build_horizon_nlp(robot, drives, dataclasses.replace(settings, horizon=steps, terminal_cost="none"))
+    d, n = full.d, robot.n
+    tau_rows = mpc.tau[1:].reshape(steps, d, n)
+    guess = full.pack(mpc.states[:, 1:, :], tau_rows if full.n_torques == d else tau_rows[:, :1, :])
+    x0 = mpc.states[0, 0]
+    references = path.position(timing.s(full.collocation_times(0.0).ravel())).reshape(steps, d, 2)
+    p = full.parameters(x0, references, -1.0, -np.asarray(robot.gravity(q0)).ravel())
+    lbx, ubx = full.bounds(0.0, timing.duration + settings.rest_after)
+    solver = IpoptSolver(full, {"max_iter": settings.cold_max_iter, "max_wall_time": settings.cold_max_time})
+    sol = solver.solve(guess, p, lbx, ubx)
+    xs, us = full.unpack(sol.x)
+    run = RecedingResult()
+    starts = np.vstack([x0[None, :], xs[:-1, -1]])
+    run.states = [np.vstack([starts[k][None, :], xs[k]]) for k in range(steps)]
+    run.torques = [us[k] for k in range(steps)]
+    run.status[sol.status] += 1
+    run.step_seconds, run.iterations = [sol.seconds], [sol.iterations]
+    run.at_rest = bool(np.all(np.abs(xs[-1, -1, n:]) < 1e-6))
+    run.settle_time = mpc.info["settle_time_s"]
+    if not sol.success:
+        run.unconverged_steps = [0]
+        run.fallback_steps = [0]
+    trajectory = assemble(full, run, timing.s, lambda t: timing.evaluate(t)[1], method, time.perf_counter() - started)
+    e_mpc = float(mpc.weights @ drives.evaluate(mpc.tau, mpc.qd)["P_w"])
+    e_full = float(trajectory.weights @ drives.evaluate(trajectory.tau, trajectory.qd)["P_w"])
+    trajectory.info.update({
+        "horizon": "full", "energy_mpc_J": e_mpc, "energy_full_J": e_full, "E_mpc_over_E_full": e_mpc / e_full,
+        "mpc_solver_status": mpc.info["solver_status"], "mpc_step_ms": mpc.info["step_ms"],
+        "mpc_solve_time_s": mpc.info["solve_time_s"], "offline_solve_time_s": sol.seconds,
+        "offline_iterations": sol.iterations,
+    })
+    return trajectory
