@@ -19,8 +19,10 @@ from matplotlib.patches import Rectangle
 if TYPE_CHECKING:
     from poseopt.api import Result
 
-LABELS = {"ik": "A: IK", "energy-ik": "B: Energy IK", "mppo": "C: MPPO", "smppo": "D: sMPPO"}
-COLORS = {"ik": "tab:blue", "energy-ik": "tab:orange", "mppo": "tab:green", "smppo": "tab:red"}
+LABELS = {"ik": "A: IK", "energy-ik": "B: Energy IK", "mppo": "C: MPPO", "mppo-3joint": "C: MPPO, 3 joints",
+          "smppo": "D: sMPPO"}
+COLORS = {"ik": "tab:blue", "energy-ik": "tab:orange", "mppo": "tab:green", "mppo-3joint": "tab:olive",
+          "smppo": "tab:red"}
 MAX_PLOT_POINTS = 4000
 
 
@@ -184,7 +186,7 @@ def fig8_states_energy(results: Sequence[Result]) -> Figure:
     for result in results:
         tr = result.trajectory
         k = _thin(len(tr.t))
-        style = {"color": COLORS.get(result.method.split("-3")[0]), "lw": 1.1,
+        style = {"color": COLORS.get(result.method), "lw": 1.1,
                  "label": LABELS.get(result.method, result.method)}
         for j, name in enumerate(result.robot.names):
             axes[names.index(name)].plot(tr.t[k], tr.q[k, j], **style)
