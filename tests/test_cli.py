@@ -99,3 +99,9 @@ def test_paper_formulation_warns_that_it_never_comes_to_rest(short_scenario, tmp
     summary = json.loads((tmp_path / "c" / "summary.json").read_text())
     assert summary["at_rest"] is False and summary["tcp_speed_end_m_s"] > 1e-3
     assert summary["formulation"] == "paper"
+
+
+def test_shipped_example_scenario_validates(capsys):
+    example = Path(__file__).resolve().parents[1] / "examples" / "short_l.toml"
+    assert main(["validate", str(example)]) == 0
+    assert "every path point within reach" in capsys.readouterr().out
