@@ -16,11 +16,12 @@ from matplotlib import colormaps
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
+from poseopt.methods import METHODS
+
 if TYPE_CHECKING:
     from poseopt.api import Result
 
-LABELS = {"ik": "A: IK", "energy-ik": "B: Energy IK", "mppo": "C: MPPO", "mppo-3joint": "C: MPPO, 3 joints",
-          "smppo": "D: sMPPO"}
+LABELS = {name: spec.label for name, spec in METHODS.items()}  # the paper's letters and names
 COLORS = {"ik": "tab:blue", "energy-ik": "tab:orange", "mppo": "tab:green", "mppo-3joint": "tab:olive",
           "smppo": "tab:red"}
 MAX_PLOT_POINTS = 4000
