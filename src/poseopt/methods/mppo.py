@@ -25,6 +25,7 @@ Per interval k = 0..N-1 of length h, on Radau points tau_1..tau_d (tau_d = 1):
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -33,8 +34,11 @@ import casadi as ca
 import numpy as np
 
 from poseopt.methods.collocation import Collocation
+from poseopt.methods.ik import differentiate
+from poseopt.methods.receding import RecedingResult, run_receding
 from poseopt.model import DriveModel, Robot
 from poseopt.scenario import MPPOSettings
+from poseopt.trajectory import CollocationTrajectory
 
 SERVO_SCALE = 1e3  # servo residuals in mm: IPOPT's tolerance then means micrometres
 COST_SCALE = 1e-2  # [1/J]: the horizon's energy (tens to hundreds of J) to order one
@@ -274,9 +278,6 @@ class IpoptSolver:
 def mppo(robot: Robot, drives: DriveModel, path, timing, q0: np.ndarray, settings: MPPOSettings,
          method: str = "mppo"):
     """Method C: receding-horizon MPPO along the reference timing law; a CollocationTrajectory."""
-    from poseopt.methods.receding import run_receding
-    from poseopt.trajectory import CollocationTrajectory
-
     started = time.perf_counter()
     nlp = build_horizon_nlp(robot, drives, settings)
     solver = IpoptSolver(nlp)
@@ -288,8 +289,6 @@ def mppo(robot: Robot, drives: DriveModel, path, timing, q0: np.ndarray, setting
 
 def assemble(nlp: HorizonNLP, run, s_of_t, sd_of_t, method: str, solve_time: float):
     """Rows at t_0 and every collocation point of the applied intervals, with their polynomials."""
-    from poseopt.trajectory import CollocationTrajectory
-
     n, d, h, col = nlp.n, nlp.d, nlp.settings.h, nlp.colloc
     states = np.array(run.states)  # (K, d+1, 2n)
     torques = np.array(run.torques)  # (K, n_torques, n)
@@ -343,8 +342,6 @@ def _paper_energy(nlp: HorizonNLP, t: np.ndarray, q: np.ndarray) -> float:
     Reported beside the quadrature of the applied torques only to show the difference: it is the
     energy of a different motion (the one the samples q(t_k) describe, not the one applied).
     """
-    from poseopt.methods.ik import differentiate
-
     if len(t) < 4:
         return float("nan")
     qd, qdd = differentiate(q, t)
@@ -361,10 +358,6 @@ def mppo_offline(robot: Robot, drives: DriveModel, path, timing, q0: np.ndarray,
     after it), has no terminal cost (nothing is left after it) and the same bounds and rest
     requirement.  Its summary reports both energies and E_mpc / E_full.
     """
-    import dataclasses
-
-    from poseopt.methods.receding import RecedingResult
-
     started = time.perf_counter()
     mpc = mppo(robot, drives, path, timing, q0, settings, method=method)
     steps = len(mpc.states)

@@ -14,13 +14,16 @@ from __future__ import annotations
 import time
 from collections import Counter
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from poseopt.methods.ik import converge_pose, IKTerms
-from poseopt.methods.mppo import HorizonNLP, IpoptSolver, Solution
+from poseopt.methods.ik import IKTerms, converge_pose
 from poseopt.path import RampedFeed, ReferencePath
 from poseopt.progress import progress
+
+if TYPE_CHECKING:  # the loop runs over any horizon NLP and solver with this interface
+    from poseopt.methods.mppo import HorizonNLP, IpoptSolver, Solution
 
 REST_SPEED = 1e-6  # [m/s], [rad/s]: every joint slower than this counts as at rest
 
