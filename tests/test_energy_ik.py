@@ -146,3 +146,29 @@ def test_alpha_damps_the_primary_task_without_changing_the_result(short_scenario
     assert runs[0.5].trajectory.info["ik_iterations"]["median"] > runs[1.0].trajectory.info["ik_iterations"]["median"]
     assert runs[0.5].evaluation.error.max() < 1e-6
     assert np.abs(runs[0.5].trajectory.q - runs[1.0].trajectory.q).max() < 1e-3
+
+
+def _short_b(short_scenario, **gains):
+    sc = poseopt.load_scenario(short_scenario)
+    return poseopt.run(dataclasses.replace(sc, energy_ik=dataclasses.replace(sc.energy_ik, dt=0.005, **gains)),
+                       "energy-ik")
+
+
+def test_range_margin_holds_joints_off_their_limits(short_scenario):
+    """On this path the load's nullspace minimum lies past the elbow's limit: the margin decides
+    how close B lets it come."""
+    narrow, wide = _short_b(short_scenario, range_margin=0.005), _short_b(short_scenario, range_margin=0.1)
+    lower = wide.robot.lower[2]
+    assert narrow.trajectory.q[:, 2].min() >= lower and wide.trajectory.q[:, 2].min() >= lower
+    assert wide.trajectory.q[:, 2].min() > narrow.trajectory.q[:, 2].min() + 0.05
+
+
+def test_accel_time_caps_the_nullspace_acceleration(short_scenario):
+    """Before the path's corner (t < 1 s) the cart moves in the nullspace only: its acceleration
+    stays within speed_fraction * max_speed / accel_time."""
+    for accel_time in (0.1, 1.0):
+        r = _short_b(short_scenario, accel_time=accel_time)
+        tr = r.trajectory
+        cap = r.scenario.energy_ik.speed_fraction * r.robot.max_speed[0] / accel_time
+        peak = np.abs(tr.qdd[tr.t < 1.0, 0]).max()
+        assert 0.5 * cap < peak <= 1.02 * cap
