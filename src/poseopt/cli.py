@@ -10,7 +10,7 @@ from pathlib import Path
 
 from poseopt import __version__, api
 from poseopt.errors import PoseoptError
-from poseopt.feasibility import check_reachable, start_pose
+from poseopt.feasibility import check_reachable
 from poseopt.methods import METHODS
 from poseopt.report.figures import write_figures
 from poseopt.report.files import write_atomic, write_result
@@ -101,8 +101,7 @@ def _validate(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     robots = [scenario.reduced_robot] + ([scenario.robot] if scenario.chain.additional_joints else [])
     for robot in robots:
-        start_pose(scenario, robot)
-        check_reachable(scenario, robot)
+        check_reachable(scenario, robot)  # the start pose first, then every path point
     joints = " and ".join(f"{r.n}-joint" for r in robots)
     print(f"{scenario.source}: ok: {len(scenario.path.waypoints)} waypoints, path {scenario.path.length:.3f} m, "
           f"{scenario.timing.duration:g} s; every path point within reach of the {joints} robot")
