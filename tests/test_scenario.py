@@ -135,3 +135,11 @@ def test_cli_error_has_no_traceback_and_exit_code_2(tmp_path):
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and proc.stderr.count("\n") == 1
     assert "bad.toml: robot.bodies.cart.mass: must be > 0 kg, got -1" in proc.stderr
+
+
+def test_unreachable_start_names_the_fixed_joints(tmp_path, capsys):
+    """With the rail fixed at 0 m, a path starting 3.5 m out is beyond the arm's 2.5 m reach."""
+    f = _write(tmp_path, PAPER + '[path]\nwaypoints = "p.csv"\n[timing]\nduration = 10.0\n', "x,y\n3.5,0.8\n3.8,0.8\n")
+    assert main(["validate", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "start.q" in err and "rail = 0" in err and "out of reach" in err
