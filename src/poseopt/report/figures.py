@@ -191,7 +191,7 @@ def fig8_states_energy(results: Sequence[Result]) -> Figure:
                  "label": LABELS.get(result.method, result.method)}
         for j, name in enumerate(result.robot.names):
             axes[names.index(name)].plot(tr.t[k], tr.q[k, j], **style)
-        energy = np.cumsum(tr.quadrature_weights() * result.evaluation.P_w)
+        energy = result.evaluation.cumulative_energy(tr.quadrature_weights())
         axes[-1].plot(tr.t[k], energy[k], **style)
     for ax, name in zip(axes, names):
         ax.set_ylabel(f"{name} [{'m' if joint_kind[name] == 'prismatic' else 'rad'}]")
