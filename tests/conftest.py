@@ -1,5 +1,8 @@
 from __future__ import annotations
 
+import contextlib
+import io
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -35,13 +38,44 @@ def random_q(robot, rng, n: int = 10) -> np.ndarray:
     return rng.uniform(robot.lower, robot.upper, size=(n, robot.n))
 
 
-@pytest.fixture
-def short_scenario(tmp_path: Path) -> Path:
+def write_short_scenario(folder: Path) -> Path:
     """A few-second scenario on a short L-shaped path, for quick end-to-end runs."""
-    (tmp_path / "short.csv").write_text(SHORT_PATH)
-    (tmp_path / "short.toml").write_text(
+    (folder / "short.csv").write_text(SHORT_PATH)
+    (folder / "short.toml").write_text(
         'base = "paper"\nname = "short"\n[path]\nwaypoints = "short.csv"\n'
         "[timing]\nduration = 4.0\nramp = 0.5\n[methods.ik]\ndt = 0.01\n[methods.energy-ik]\ndt = 0.01\n"
         "[methods.mppo]\nhorizon = 8\nh = 0.05\ndegree = 3\n"
     )
-    return tmp_path / "short.toml"
+    return folder / "short.toml"
+
+
+@pytest.fixture
+def short_scenario(tmp_path: Path) -> Path:
+    return write_short_scenario(tmp_path)
+
+
+@dataclass(frozen=True)
+class Compared:
+    root: Path  # holds short.toml, short.csv and the compare output folder out/
+    printed: str  # what compare printed
+
+    @property
+    def scenario(self) -> Path:
+        return self.root / "short.toml"
+
+    @property
+    def out(self) -> Path:
+        return self.root / "out"
+
+
+@pytest.fixture(scope="session")
+def compared(tmp_path_factory) -> Compared:
+    """One ``poseopt compare`` of the short scenario, shared by every test that reads its output."""
+    from poseopt.cli import main
+
+    root = tmp_path_factory.mktemp("compared")
+    write_short_scenario(root)
+    buffer = io.StringIO()
+    with contextlib.redirect_stdout(buffer):
+        assert main(["compare", str(root / "short.toml"), "--out", str(root / "out")]) == 0
+    return Compared(root, buffer.getvalue())

@@ -61,10 +61,8 @@ def _check_figures(folder: Path, names: tuple[str, ...] = ("fig3_poses", "fig4_s
         assert "<svg" in (folder / f"{name}.svg").read_text()[:2000]
 
 
-def test_compare_writes_one_folder_per_method_and_a_table(short_scenario, tmp_path, capsys):
-    out = tmp_path / "cmp"
-    assert main(["compare", str(short_scenario), "--out", str(out)]) == 0
-    printed = capsys.readouterr().out
+def test_compare_writes_one_folder_per_method_and_a_table(compared):
+    out, printed = compared.out, compared.printed
     assert "100.0 %" in printed and "energy J" in printed
     for method in ("ik", "energy-ik", "mppo-3joint"):
         _check_folder(out / method, ["rail", "shoulder", "elbow"])

@@ -6,9 +6,9 @@ import dataclasses
 import casadi as ca
 import numpy as np
 import pytest
+from conftest import random_q
 
 import poseopt
-from conftest import random_q
 from poseopt.methods.ik import nullspace_descent, weighted_pseudo_inverse
 
 

@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import random_q
 from scipy.integrate import solve_ivp
 
-from conftest import random_q
 from poseopt.model import BodySpec, ChainSpec, build_robot
 
 

@@ -9,8 +9,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import poseopt
-from poseopt.methods.collocation import Collocation
 from poseopt.feasibility import start_pose
+from poseopt.methods.collocation import Collocation
 from poseopt.methods.mppo import IpoptSolver, build_horizon_nlp
 from poseopt.methods.receding import run_receding
 

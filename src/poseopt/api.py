@@ -14,11 +14,17 @@ from typing import Any
 from poseopt import __version__
 from poseopt.errors import PoseoptError
 from poseopt.evaluate import Evaluation, evaluate
-from poseopt.feasibility import check_reachable, start_pose
+from poseopt.feasibility import check_reachable, check_speed, start_pose
 from poseopt.methods import METHODS
 from poseopt.model import DriveModel, Robot
 from poseopt.scenario import Scenario
 from poseopt.trajectory import Trajectory
+
+
+# summary.json keys that come from the result itself; every other key is the method's ``info``
+SUMMARY_KEYS = ("method", "scenario", "joints", "duration_s", "energy_J", "energy_loss_J", "energy_mech_J",
+                "energy_potential_change_J", "energy_no_regen_J", "rmse_m", "max_error_m", "rmse_dense_m",
+                "max_error_dense_m", "limit_violations", "samples", "poseopt_version", "scenario_digest")
 
 
 @dataclass(frozen=True)
@@ -64,8 +70,11 @@ def robot_for(scenario: Scenario, method: str) -> Robot:
 
 
 def check(scenario: Scenario, method: str) -> None:
-    """Feasibility checks before solving (reachability of the whole path, the start pose)."""
-    check_reachable(scenario, robot_for(scenario, method))
+    """Feasibility checks before solving: the feed against the speed limits, the start pose and
+    the reachability of the whole path."""
+    robot = robot_for(scenario, method)
+    check_speed(scenario, robot)
+    check_reachable(scenario, robot)
 
 
 def run(scenario: Scenario, method: str, horizon: str = "receding") -> Result:

@@ -9,11 +9,11 @@ import sys
 from pathlib import Path
 
 from poseopt import __version__, api
-from poseopt.errors import PoseoptError
-from poseopt.feasibility import check_reachable
+from poseopt.errors import PoseoptError, SolverError
+from poseopt.feasibility import check_reachable, check_speed
 from poseopt.methods import METHODS
 from poseopt.report.figures import write_figures
-from poseopt.report.files import write_atomic, write_result
+from poseopt.report.files import read_result, write_atomic, write_result
 from poseopt.report.tables import comparison_table
 from poseopt.scenario import load_scenario
 
@@ -35,6 +35,8 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("compare", help="run every method, write one sub-folder each and print a table")
     p.add_argument("scenario", nargs="?", default="paper", help=scen + " (default: paper)")
     p.add_argument("--out", required=True, type=Path, help="output folder")
+    p.add_argument("--fresh", action="store_true",
+                   help="recompute every method (default: reuse a finished result of the same scenario and version)")
     p = sub.add_parser("validate", help="check a scenario file and the reachability of its path")
     p.add_argument("scenario", help=scen)
     return parser
@@ -62,12 +64,26 @@ def _warn_limits(method: str, summary: dict) -> None:
         warn(f"the TCP leaves the path by up to {summary['max_error_m']:.3g} m at the samples")
 
 
+def _stopped(method: str, summary: dict, folder: Path) -> int | None:
+    """For a run that did not finish (Ctrl-C, or the solver stopped it): one line and the exit code."""
+    done = f"wrote what was done ({summary['duration_s']:g} s of the task, status \"{summary['status']}\") to {folder}"
+    if summary["status"] == "interrupted":
+        print(f"poseopt: interrupted: {method}: {done}", file=sys.stderr)
+        return 130
+    if summary["status"] == "failed":
+        print(f"poseopt: error: {method}: {summary['failure']}; {done}", file=sys.stderr)
+        return SolverError.exit_code
+    return None
+
+
 def _run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     result = api.run(scenario, args.method, horizon=args.horizon)
     folder = write_result(result, args.out)
-    write_figures([result], folder)
     s = result.summary()
+    if (code := _stopped(args.method, s, folder)) is not None:
+        return code
+    write_figures([result], folder)
     _warn_limits(args.method, s)
     print(f"{args.method}: energy {s['energy_J']:.1f} J (loss {s['energy_loss_J']:.1f} J, mech {s['energy_mech_J']:.1f} J), "
           f"RMSE {s['rmse_m']:.2e} m, max dense error {s['max_error_dense_m']:.2e} m, "
@@ -82,9 +98,17 @@ def _compare(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     summaries, results = {}, []
     for method in METHODS:
-        result = api.run(scenario, method)
-        write_result(result, args.out / method)
-        write_figures([result], args.out / method)
+        folder = args.out / method
+        result = None if args.fresh else read_result(folder, scenario, method)
+        if result is not None:
+            print(f"{method}: reusing the finished result in {folder} (scenario {scenario.digest}, "
+                  f"poseopt {__version__}; --fresh recomputes it)")
+        else:
+            result = api.run(scenario, method)
+            write_result(result, folder)
+            if (code := _stopped(method, result.summary(), folder)) is not None:
+                return code
+        write_figures([result], folder)
         results.append(result)
         summaries[method] = result.summary()
         _warn_limits(method, summaries[method])
@@ -101,10 +125,12 @@ def _validate(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     robots = [scenario.reduced_robot] + ([scenario.robot] if scenario.chain.additional_joints else [])
     for robot in robots:
+        check_speed(scenario, robot)
         check_reachable(scenario, robot)  # the start pose first, then every path point
     joints = " and ".join(f"{r.n}-joint" for r in robots)
     print(f"{scenario.source}: ok: {len(scenario.path.waypoints)} waypoints, path {scenario.path.length:.3f} m, "
-          f"{scenario.timing.duration:g} s; every path point within reach of the {joints} robot")
+          f"{scenario.timing.duration:g} s (feed {scenario.timing.feed:.3g} m/s); every path point within reach of the "
+          f"{joints} robot")
     return 0
 
 
@@ -116,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"poseopt: error: {err}", file=sys.stderr)
         return err.exit_code
     except KeyboardInterrupt:
-        print("poseopt: interrupted", file=sys.stderr)
+        print("poseopt: interrupted before anything was finished; nothing more written", file=sys.stderr)
         return 130
 
 

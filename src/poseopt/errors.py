@@ -1,7 +1,8 @@
 """The exceptions poseopt raises on purpose.
 
 Every error a user can cause carries enough context for a one-line message: the file, the
-field and what is allowed.  The CLI prints ``str(error)`` and exits with code 2.
+field and what is allowed.  The CLI prints ``str(error)`` and exits with the error's code (2 for
+bad input, 1 for a solver failure).
 """
 from __future__ import annotations
 
@@ -26,4 +27,8 @@ class FeasibilityError(PoseoptError):
 
 
 class SolverError(PoseoptError):
-    """A numerical method failed; the message says with which status and what was saved."""
+    """A numerical method failed; the message says with which status and what was saved.
+
+    Exit code 1: not the user's input (2), but not a result either."""
+
+    exit_code = 1

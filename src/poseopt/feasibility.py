@@ -103,3 +103,52 @@ def check_reachable(scenario: Scenario, robot: Robot, spacing: float = 0.01) -> 
                 f"of the {robot.n}-joint robot within its joint ranges: closest TCP {1e3 * r:.2f} mm away "
                 f"({_at_limits(robot, q)})"
             )
+
+
+def max_tcp_speed(scenario: Scenario, robot: Robot) -> float:
+    """An upper bound of the TCP speed in any pose within the joint speed limits [m/s].
+
+    |dh/dt| <= sum_i |J_i| |qd_i|: a prismatic joint moves the TCP at its own speed, a revolute
+    joint at its speed times its lever arm, which is at most the sum of the link lengths (and the
+    largest travel of the prismatic joints) between it and the TCP.  Joints the robot holds fixed
+    (the locked hexapod of the 3-joint robot) add only their fixed offsets.
+    """
+    joints = scenario.chain.joints
+    moving = set(robot.names)
+    total = 0.0
+    for i, joint in enumerate(joints):
+        if joint.name not in moving:
+            continue
+        if joint.kind == "prismatic":
+            total += joint.max_speed
+            continue
+        lever = float(np.hypot(*scenario.chain.tcp))
+        for k in joints[i + 1:]:
+            lever += float(np.hypot(*k.origin))
+            if k.kind == "prismatic" and k.name in moving:
+                lever += max(abs(k.lower), abs(k.upper))
+        total += joint.max_speed * lever
+    return total
+
+
+def check_speed(scenario: Scenario, robot: Robot) -> None:
+    """The feed the timing law demands is within what the joint speed limits allow in any pose.
+
+    A necessary condition only (the bound of :func:`max_tcp_speed` holds for every pose), so it
+    never rejects a feasible task; where it passes, MPPO still enforces the speed limits exactly.
+    """
+    v_max = max_tcp_speed(scenario, robot)
+    timing = scenario.timing
+    t = np.linspace(0.0, timing.duration, int(np.ceil(timing.duration / 1e-3)) + 1)
+    s, sd, _ = timing.evaluate(t)
+    over = np.nonzero(sd > v_max)[0]
+    if len(over):
+        i = int(over[0])
+        p = scenario.path.position(s[i])
+        t_min = scenario.path.length / v_max + timing.ramp
+        raise FeasibilityError(
+            f"{scenario.source}: timing.duration: the timing law moves the TCP at {timing.feed:.3g} m/s, faster "
+            f"than the {robot.n}-joint robot's joint speed limits allow in any pose ({v_max:.3g} m/s), first at "
+            f"t = {t[i]:.3f} s, s = {s[i]:.3f} m, ({p[0]:.4f}, {p[1]:.4f}) m: duration must be >= {t_min:.3g} s "
+            f"for this {scenario.path.length:.3g} m path"
+        )

@@ -1,6 +1,11 @@
-"""Progress bars for long loops (tqdm on a terminal, silent otherwise)."""
+"""Progress bars for long loops (tqdm on a terminal, silent otherwise).
+
+``POSEOPT_PROGRESS=1`` shows them also when stderr is not a terminal (a log file, a pipe);
+``POSEOPT_PROGRESS=0`` hides them.
+"""
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable
 from typing import TypeVar
 
@@ -10,5 +15,6 @@ T = TypeVar("T")
 
 
 def progress(items: Iterable[T], desc: str, unit: str = "it", **kwargs: object) -> Iterable[T]:
-    """Wrap ``items`` in a progress bar on stderr; disabled when stderr is not a terminal."""
-    return tqdm(items, desc=desc, unit=unit, disable=None, leave=False, mininterval=0.5, **kwargs)
+    """Wrap ``items`` in a progress bar on stderr; by default only when stderr is a terminal."""
+    disable = {"1": False, "0": True}.get(os.environ.get("POSEOPT_PROGRESS", ""), None)
+    return tqdm(items, desc=desc, unit=unit, disable=disable, leave=False, mininterval=0.5, **kwargs)

@@ -8,6 +8,13 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
 
+def run_status(interrupted: bool, degraded: bool, failed: str = "") -> str:
+    """``summary.json``'s ``status``: "failed" (the solver stopped the run early: see ``failure``),
+    "interrupted" (Ctrl-C), both covering what was done before; "degraded" (some step or sample
+    did not converge or applied a fallback: see ``solver_status``); or "ok"."""
+    return "failed" if failed else "interrupted" if interrupted else "degraded" if degraded else "ok"
+
+
 @dataclass
 class Trajectory:
     """Joint motion on a time grid, with the path parameter it follows.

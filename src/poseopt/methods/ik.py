@@ -16,11 +16,12 @@ from collections import Counter
 import casadi as ca
 import numpy as np
 
+from poseopt.interrupt import trap
 from poseopt.model import Robot
 from poseopt.path import RampedFeed, ReferencePath
 from poseopt.progress import progress
 from poseopt.scenario import EnergyIKSettings, IKSettings
-from poseopt.trajectory import Trajectory
+from poseopt.trajectory import Trajectory, run_status
 
 
 def time_grid(duration: float, dt: float) -> np.ndarray:
@@ -88,12 +89,25 @@ def converge_pose(terms: IKTerms, q: np.ndarray, target: np.ndarray, alpha: floa
     return q, max_iter, False  # pragma: no cover
 
 
+MIN_SAMPLES = 4  # an interrupted run keeps its samples only from this many on (second-order differences)
+
+
 def _sampled_trajectory(robot: Robot, method: str, t: np.ndarray, s: np.ndarray, sd: np.ndarray, q: np.ndarray,
-                        started: float, status: Counter, iterations: np.ndarray, **extra: object) -> Trajectory:
-    """Finite differences and inverse dynamics (as the paper evaluates B, Sect. 5), and the IK record."""
+                        started: float, status: Counter, iterations: np.ndarray, done: int,
+                        **extra: object) -> Trajectory:
+    """Finite differences and inverse dynamics (as the paper evaluates B, Sect. 5), and the IK record.
+
+    ``done`` samples were computed: fewer than ``len(t)`` when Ctrl-C stopped the loop, and the
+    trajectory then covers those (status "interrupted"); with fewer than MIN_SAMPLES nothing is kept.
+    """
+    interrupted = done < len(t)
+    if interrupted and done < MIN_SAMPLES:
+        raise KeyboardInterrupt
+    t, s, sd, q, iterations = t[:done], s[:done], sd[:done], q[:done], iterations[:done]
     qd, qdd = differentiate(q, t)
     tau = robot.inverse_dynamics(q, qd, qdd)
     info = {
+        "status": run_status(interrupted, any(k != "converged" for k in status)),
         "solve_time_s": time.perf_counter() - started,
         "solver_status": dict(status),
         "ik_iterations": {"median": float(np.median(iterations)), "max": int(iterations.max())},
@@ -115,11 +129,17 @@ def pseudo_inverse_ik(robot: Robot, path: ReferencePath, timing: RampedFeed, q0:
     qk = np.asarray(q0, float).copy()
     status: Counter[str] = Counter()
     iterations = np.zeros(len(t), int)
-    for i in progress(range(len(t)), desc=f"{method}: samples", unit="sample"):
-        qk, iterations[i], ok = converge_pose(terms, qk, targets[i], settings.alpha, settings.tol, settings.max_iter, False)
-        status["converged" if ok else "max_iter"] += 1
-        q[i] = qk
-    return _sampled_trajectory(robot, method, t, s, sd, q, started, status, iterations)
+    done = 0
+    with trap() as ctrl_c:
+        for i in progress(range(len(t)), desc=f"{method}: samples", unit="sample"):
+            if ctrl_c.requested:
+                break
+            qk, iterations[i], ok = converge_pose(terms, qk, targets[i], settings.alpha, settings.tol,
+                                                  settings.max_iter, False)
+            status["converged" if ok else "max_iter"] += 1
+            q[i] = qk
+            done = i + 1
+    return _sampled_trajectory(robot, method, t, s, sd, q, started, status, iterations, done)
 
 
 def nullspace_descent(jac: np.ndarray, mass: np.ndarray, grad_w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -240,27 +260,32 @@ def energy_ik(robot: Robot, path: ReferencePath, timing: RampedFeed, q0: np.ndar
     v_null = np.zeros(robot.n)
     status: Counter[str] = Counter()
     iterations = np.zeros(len(t), int)
-    for i in progress(range(len(t)), desc=f"{method}: samples", unit="sample"):
-        e, jac, mass = (np.asarray(x) for x in terms.tracking(qk, targets[i]))
-        jac_m = weighted_pseudo_inverse(jac, np.linalg.inv(mass))
-        projector = np.eye(robot.n) - jac_m @ jac
-        v_target = np.zeros(robot.n)
-        if settings.k0 > 0.0:
-            grad, hess = _secondary_cost(terms, qk, w_ref)
-            d, _ = nullspace_descent(jac, mass, grad)
-            v_target = settings.k0 * _model_minimiser(d, grad, hess, speed_cap)
-            v_target *= _speed_scale(v_target, speed_cap)
-        v_prev = projector @ v_null  # last sample's nullspace motion, in the current nullspace
-        change = (v_target - v_prev) * min(1.0, dt / settings.accel_time)  # first-order low-pass ...
-        v_null = projector @ (v_prev + np.clip(change, -accel_cap * dt, accel_cap * dt))  # ... acceleration-capped
-        # Hard bounds on the total joint velocity (primary task + nullspace motion): within the
-        # max speed, and slow enough to brake before each joint limit at the nullspace deceleration.
-        v_primary = jac_m @ e.ravel() / dt
-        v_null = _within_bounds(v_null, v_primary, jac, qk, robot, accel_cap, dt)
-        qk = qk + v_null * dt
-        qk, iterations[i], ok = converge_pose(terms, qk, targets[i], settings.alpha, settings.tol, settings.max_iter, True)
-        status["converged" if ok else "max_iter"] += 1
-        q[i] = qk
+    done = 0
+    with trap() as ctrl_c:
+        for i in progress(range(len(t)), desc=f"{method}: samples", unit="sample"):
+            if ctrl_c.requested:
+                break
+            e, jac, mass = (np.asarray(x) for x in terms.tracking(qk, targets[i]))
+            jac_m = weighted_pseudo_inverse(jac, np.linalg.inv(mass))
+            projector = np.eye(robot.n) - jac_m @ jac
+            v_target = np.zeros(robot.n)
+            if settings.k0 > 0.0:
+                grad, hess = _secondary_cost(terms, qk, w_ref)
+                d, _ = nullspace_descent(jac, mass, grad)
+                v_target = settings.k0 * _model_minimiser(d, grad, hess, speed_cap)
+                v_target *= _speed_scale(v_target, speed_cap)
+            v_prev = projector @ v_null  # last sample's nullspace motion, in the current nullspace
+            change = (v_target - v_prev) * min(1.0, dt / settings.accel_time)  # first-order low-pass ...
+            v_null = projector @ (v_prev + np.clip(change, -accel_cap * dt, accel_cap * dt))  # ... acceleration-capped
+            # Hard bounds on the total joint velocity (primary task + nullspace motion): within the
+            # max speed, and slow enough to brake before each joint limit at the nullspace deceleration.
+            v_primary = jac_m @ e.ravel() / dt
+            v_null = _within_bounds(v_null, v_primary, jac, qk, robot, accel_cap, dt)
+            qk = qk + v_null * dt
+            qk, iterations[i], ok = converge_pose(terms, qk, targets[i], settings.alpha, settings.tol, settings.max_iter, True)
+            status["converged" if ok else "max_iter"] += 1
+            q[i] = qk
+            done = i + 1
     gains = {"alpha": settings.alpha, "k0": settings.k0, "speed_fraction": settings.speed_fraction,
              "accel_time": settings.accel_time, "range_margin": settings.range_margin}
-    return _sampled_trajectory(robot, method, t, s, sd, q, started, status, iterations, gains=gains)
+    return _sampled_trajectory(robot, method, t, s, sd, q, started, status, iterations, done, gains=gains)

@@ -33,12 +33,14 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from poseopt.errors import SolverError
+from poseopt.interrupt import trap
 from poseopt.methods.collocation import Collocation
 from poseopt.methods.ik import differentiate
 from poseopt.methods.receding import RecedingResult, run_receding
 from poseopt.model import DriveModel, Robot
 from poseopt.scenario import MPPOSettings
-from poseopt.trajectory import CollocationTrajectory
+from poseopt.trajectory import CollocationTrajectory, run_status
 
 SERVO_SCALE = 1e3  # servo residuals in mm: IPOPT's tolerance then means micrometres
 COST_SCALE = 1e-2  # [1/J]: the horizon's energy (tens to hundreds of J) to order one
@@ -220,8 +222,14 @@ class Solution:
     seconds: float
     stats: dict[str, Any] = field(default_factory=dict)
 
+    @property
+    def applicable(self) -> bool:
+        """Finite, and an iterate IPOPT ended on (not one it abandoned on a NaN of the NLP's functions)."""
+        return bool(np.all(np.isfinite(self.x))) and self.status not in ABANDONED
+
 
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+ABANDONED = ("Invalid_Number_Detected", "NonIpopt_Exception_Thrown", "Unrecoverable_Exception", "Internal_Error")
 
 
 class IpoptSolver:
@@ -283,6 +291,10 @@ def mppo(robot: Robot, drives: DriveModel, path, timing, q0: np.ndarray, setting
     solver = IpoptSolver(nlp)
     x0 = np.concatenate([q0, np.zeros(robot.n)])
     run = run_receding(nlp, solver, path, timing, x0, label=method)
+    if not run.states:  # stopped before the first step was applied: nothing to keep
+        if run.failed:
+            raise SolverError(f"{method}: {run.failed}; nothing was saved")
+        raise KeyboardInterrupt
     solve_time = time.perf_counter() - started
     return assemble(nlp, run, timing.s, lambda t: timing.evaluate(t)[1], method, solve_time)
 
@@ -311,6 +323,8 @@ def assemble(nlp: HorizonNLP, run, s_of_t, sd_of_t, method: str, solve_time: flo
     end_speed = float(np.linalg.norm(np.asarray(nlp.robot.jacobian(q_arr[-1])) @ qd_arr[-1]))
     step_ms = 1e3 * np.array(run.step_seconds)
     info = {
+        "status": run_status(run.interrupted, bool(run.fallback_steps or run.unconverged_steps), run.failed),
+        **({"failure": run.failed} if run.failed else {}),
         "solve_time_s": solve_time,
         "steps": k_count,
         "step_ms": {"median": float(np.median(step_ms)), "p95": float(np.percentile(step_ms, 95)),
@@ -360,6 +374,8 @@ def mppo_offline(robot: Robot, drives: DriveModel, path, timing, q0: np.ndarray,
     """
     started = time.perf_counter()
     mpc = mppo(robot, drives, path, timing, q0, settings, method=method)
+    if mpc.info["status"] == "interrupted":
+        return mpc
     steps = len(mpc.states)
     full = build_horizon_nlp(robot, drives, dataclasses.replace(settings, horizon=steps, terminal_cost="none"))
     d, n = full.d, robot.n
@@ -370,7 +386,11 @@ def mppo_offline(robot: Robot, drives: DriveModel, path, timing, q0: np.ndarray,
     p = full.parameters(x0, references, -1.0, -np.asarray(robot.gravity(q0)).ravel())
     lbx, ubx = full.bounds(0.0, timing.duration + settings.rest_after)
     solver = IpoptSolver(full, {"max_iter": settings.cold_max_iter, "max_wall_time": settings.cold_max_time})
-    sol = solver.solve(guess, p, lbx, ubx)
+    with trap() as ctrl_c, ctrl_c.abortable():
+        sol = solver.solve(guess, p, lbx, ubx)
+    if ctrl_c.requested:  # keep the finished receding-horizon result, and say the offline solve was stopped
+        mpc.info.update({"status": "interrupted", "horizon": "full (interrupted: receding-horizon result)"})
+        return mpc
     xs, us = full.unpack(sol.x)
     run = RecedingResult()
     starts = np.vstack([x0[None, :], xs[:-1, -1]])

@@ -6,8 +6,11 @@ warm-started from the previous solution shifted by one interval (primal and dual
 first interval, and shift.  A failed step is retried once from a cold initial guess (the
 pseudo-inverse IK along the horizon, with a larger iteration budget); if that fails too, the
 previous solution's next interval is applied and the step flagged.  Where no converged plan is
-left to fall back on, the best solution found is applied and the step flagged as unconverged.  The run ends when the path is done and every joint is at rest,
-or ``settle_limit`` seconds after the path's end (reported).
+left to fall back on, the best solution found is applied and the step flagged as unconverged.
+The run ends when the path is done and every joint is at rest, or ``settle_limit`` seconds after
+the path's end (reported).  Ctrl-C aborts the running solve and ends the loop with what was
+applied before it (``interrupted``); a step whose solution is not finite and has nothing to fall
+back on ends it too (``failed``), so no NaN is ever applied.
 """
 from __future__ import annotations
 
@@ -18,6 +21,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from poseopt.interrupt import trap
 from poseopt.methods.ik import IKTerms, converge_pose
 from poseopt.path import RampedFeed, ReferencePath
 from poseopt.progress import progress
@@ -43,6 +47,8 @@ class RecedingResult:
     applied_energy: list[float] = field(default_factory=list)  # [J] each applied interval's energy
     settle_time: float = 0.0  # [s] after the path's end until at rest
     at_rest: bool = False
+    interrupted: bool = False  # Ctrl-C: the loop stopped after the last applied step
+    failed: str = ""  # why the loop stopped early with nothing sane to apply (a non-finite solution)
 
 
 def ik_guess(nlp: HorizonNLP, terms: IKTerms, x0: np.ndarray, references: np.ndarray, t0: float) -> np.ndarray:
@@ -76,51 +82,64 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, path: ReferencePath, timi
     offset = 0  # intervals of `previous` already applied since it was solved
     energy = 0.0
     bar = progress(range(max_steps), desc=f"{label}: steps", unit="step")
-    for step in bar:
-        t0 = step * h
-        references = path.position(timing.s(nlp.collocation_times(t0).ravel())).reshape(big_n, nlp.d, 2)
-        p = nlp.parameters(x, references, end - (t0 + big_n * h), tau_prev)
-        lbx, ubx = nlp.bounds(t0, end + settings.rest_after)
-        started = time.perf_counter()
-        if previous is not None:  # warm start: the last converged plan, shifted to the current step
-            shifts = offset + 1
-            sol = solver.solve(_shifted(nlp, previous.x, shifts), p, lbx, ubx, _shifted(nlp, previous.lam_x, shifts),
-                               _shifted(nlp, previous.lam_g, shifts, per=nlp.constraints_per_interval))
-            if not sol.success:  # retry once from a cold initial guess
-                result.retried += 1
-                sol = solver.solve(ik_guess(nlp, terms, x, references, t0), p, lbx, ubx)
+    with trap() as ctrl_c:
+        for step in bar:
+            if ctrl_c.requested:  # Ctrl-C while the last step was being applied
+                result.interrupted = True
+                break
+            t0 = step * h
+            references = path.position(timing.s(nlp.collocation_times(t0).ravel())).reshape(big_n, nlp.d, 2)
+            p = nlp.parameters(x, references, end - (t0 + big_n * h), tau_prev)
+            lbx, ubx = nlp.bounds(t0, end + settings.rest_after)
+            started = time.perf_counter()
+            with ctrl_c.abortable():
+                if previous is not None:  # warm start: the last converged plan, shifted to the current step
+                    shifts = offset + 1
+                    sol = solver.solve(_shifted(nlp, previous.x, shifts), p, lbx, ubx,
+                                       _shifted(nlp, previous.lam_x, shifts),
+                                       _shifted(nlp, previous.lam_g, shifts, per=nlp.constraints_per_interval))
+                    if not sol.success and not ctrl_c.requested:  # retry once from a cold initial guess
+                        result.retried += 1
+                        sol = solver.solve(ik_guess(nlp, terms, x, references, t0), p, lbx, ubx)
+                else:
+                    sol = solver.solve(ik_guess(nlp, terms, x, references, t0), p, lbx, ubx)
+            if ctrl_c.requested:  # Ctrl-C: this step's solve was aborted; keep what was applied before it
+                result.interrupted = True
+                break
+            result.step_seconds.append(time.perf_counter() - started)
+            result.iterations.append(sol.iterations)
+            result.status[sol.status] += 1
+            if sol.success:
+                previous, offset = sol, 0
+            elif previous is not None and offset + 1 < big_n:  # apply the previous plan's next interval
+                offset += 1
+                result.fallback_steps.append(step)
+            elif not sol.applicable:  # nothing sane to apply (NaN): stop, keep what was applied
+                result.failed = (f"step {step} (t = {t0:.3f} s) ended {sol.status}, its cold retry too, and no "
+                                 "converged plan was left to fall back on")
+                break
+            else:  # nothing converged to fall back on: apply the best found, and say so
+                previous, offset = sol, 0
+                result.fallback_steps.append(step)
+                result.unconverged_steps.append(step)
+            xs, us = nlp.unpack(previous.x)
+            k = min(offset, big_n - 1)
+            interval_states = np.vstack([x[None, :], xs[k]])
+            result.states.append(interval_states)
+            result.torques.append(us[k].copy())
+            e_step = float(_interval_energy(nlp, interval_states, us[k]))
+            energy += e_step
+            result.applied_energy.append(e_step)
+            x = xs[k, -1].copy()
+            tau_prev = us[k, -1].copy()
+            if hasattr(bar, "set_postfix"):
+                bar.set_postfix(step_ms=f"{1e3 * result.step_seconds[-1]:.0f}", E_J=f"{energy:.0f}", refresh=False)
+            if t0 + h >= end - 1e-9 and np.all(np.abs(x[n:]) < REST_SPEED):
+                result.at_rest = True
+                result.settle_time = max(0.0, t0 + h - end)
+                break
         else:
-            sol = solver.solve(ik_guess(nlp, terms, x, references, t0), p, lbx, ubx)
-        result.step_seconds.append(time.perf_counter() - started)
-        result.iterations.append(sol.iterations)
-        result.status[sol.status] += 1
-        if sol.success:
-            previous, offset = sol, 0
-        elif previous is not None and offset + 1 < big_n:  # apply the previous plan's next interval
-            offset += 1
-            result.fallback_steps.append(step)
-        else:  # nothing converged to fall back on: apply the best found, and say so
-            previous, offset = sol, 0
-            result.fallback_steps.append(step)
-            result.unconverged_steps.append(step)
-        xs, us = nlp.unpack(previous.x)
-        k = min(offset, big_n - 1)
-        interval_states = np.vstack([x[None, :], xs[k]])
-        result.states.append(interval_states)
-        result.torques.append(us[k].copy())
-        e_step = float(_interval_energy(nlp, interval_states, us[k]))
-        energy += e_step
-        result.applied_energy.append(e_step)
-        x = xs[k, -1].copy()
-        tau_prev = us[k, -1].copy()
-        if hasattr(bar, "set_postfix"):
-            bar.set_postfix(step_ms=f"{1e3 * result.step_seconds[-1]:.0f}", E_J=f"{energy:.0f}", refresh=False)
-        if t0 + h >= end - 1e-9 and np.all(np.abs(x[n:]) < REST_SPEED):
-            result.at_rest = True
-            result.settle_time = max(0.0, t0 + h - end)
-            break
-    else:
-        result.settle_time = settings.settle_limit
+            result.settle_time = settings.settle_limit
     if hasattr(bar, "close"):
         bar.close()
     return result

@@ -13,6 +13,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from poseopt.api import Result
+    from poseopt.scenario import Scenario
 
 
 def trajectory_columns(joints: list[str]) -> list[str]:
@@ -48,3 +49,52 @@ def write_result(result: Result, folder: str | Path) -> Path:
     write_atomic(folder / "trajectory.csv", buffer.getvalue())
     write_atomic(folder / "summary.json", json.dumps(result.summary(), indent=2) + "\n")
     return folder
+
+
+def read_result(folder: str | Path, scenario: Scenario, method: str) -> Result | None:
+    """A finished result of ``method`` written before into ``folder``, or None.
+
+    Only a result of the same scenario (its digest: the merged scenario data and the waypoints)
+    and the same poseopt version counts, and only one that ran to the end (not "interrupted" or
+    "failed").
+    The trajectory is rebuilt from ``trajectory.csv`` (written with every digit, so exactly) and
+    evaluated again, so figures and tables come out as from a fresh run.
+    """
+    from poseopt import __version__
+    from poseopt.api import SUMMARY_KEYS, Result, robot_for
+    from poseopt.evaluate import evaluate
+    from poseopt.methods.collocation import Collocation
+    from poseopt.trajectory import CollocationTrajectory, Trajectory
+
+    folder = Path(folder)
+    try:
+        summary = json.loads((folder / "summary.json").read_text())
+        with open(folder / "trajectory.csv", newline="") as fh:
+            rows = list(csv.reader(fh))
+        robot = robot_for(scenario, method)
+        if (summary.get("method") != method or summary.get("scenario_digest") != scenario.digest
+                or summary.get("poseopt_version") != __version__ or summary.get("status") in (None, "interrupted", "failed")
+                or rows[0] != trajectory_columns(robot.names)):
+            return None
+        data = np.array([[float(v) for v in row] for row in rows[1:]])
+    except (OSError, ValueError, IndexError, KeyError):
+        return None
+    n = robot.n
+    t, s = data[:, 0], data[:, 1]
+    q, qd, qdd, tau = (data[:, 2 + i * n: 2 + (i + 1) * n] for i in range(4))
+    info = {k: v for k, v in summary.items() if k not in SUMMARY_KEYS}
+    sd = scenario.timing.evaluate(t)[1]  # the methods so far follow the scenario's timing law
+    if "degree" in summary:  # a collocation result: t_0, then d rows an interval
+        colloc, h = Collocation(int(summary["degree"])), float(summary["h_s"])
+        d = colloc.degree
+        k_count = (len(t) - 1) // d
+        x = np.concatenate([q, qd], axis=1)
+        states = np.array([x[k * d: k * d + d + 1] for k in range(k_count)])
+        weights = np.concatenate([[0.0], np.tile(h * colloc.B, k_count)])
+        trajectory: Trajectory = CollocationTrajectory(
+            method, robot.names, t, s, sd, q, qd, qdd, tau, weights=weights, info=info,
+            states=states, h=h, colloc=colloc, path_parameter=scenario.timing.s)
+    else:
+        trajectory = Trajectory(method, robot.names, t, s, sd, q, qd, qdd, tau, info=info)
+    drives = scenario.drives_for(robot)
+    return Result(method, scenario, robot, drives, trajectory, evaluate(trajectory, robot, drives, scenario.path))

@@ -1,0 +1,230 @@
+"""Solver faults, Ctrl-C, reuse of finished results and determinism (issue 7, items 3-5)."""
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import poseopt
+from poseopt import api
+from poseopt.cli import main
+from poseopt.methods.collocation import Collocation
+
+ik_module = importlib.import_module("poseopt.methods.ik")
+mppo_module = importlib.import_module("poseopt.methods.mppo")  # the module, not the function it exports
+TIMING_KEYS = {"solve_time_s", "step_ms", "mpc_step_ms", "mpc_solve_time_s", "offline_solve_time_s"}
+
+
+def _summary(folder: Path) -> dict:
+    return json.loads((folder / "summary.json").read_text())
+
+
+def _rows(folder: Path) -> int:
+    return len((folder / "trajectory.csv").read_text().splitlines()) - 1
+
+
+def _derived(tmp_path: Path, base: Path, text: str, name: str = "derived") -> Path:
+    f = tmp_path / f"{name}.toml"
+    f.write_text(f'base = "{base}"\n{text}')
+    return f
+
+
+# ----------------------------------------------------------------------------- Ctrl-C
+def test_ctrl_c_during_mppo_keeps_the_applied_steps(short_scenario, tmp_path, monkeypatch, capsys):
+    """SIGINT during the 5th solve: the solve is aborted, steps 0-3 are written, exit 130."""
+    real, calls = mppo_module.IpoptSolver.solve, []
+
+    def solve(self, *args, **kwargs):
+        calls.append(1)
+        if len(calls) == 5:
+            os.kill(os.getpid(), signal.SIGINT)  # the real signal, through the handler
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(mppo_module.IpoptSolver, "solve", solve)
+    out = tmp_path / "c"
+    assert main(["run", str(short_scenario), "--method", "mppo", "--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("poseopt: interrupted: mppo: wrote what was done")
+    s = _summary(out)
+    assert s["status"] == "interrupted" and s["steps"] == 4 and sum(s["solver_status"].values()) == 4
+    assert s["duration_s"] == pytest.approx(4 * s["h_s"])
+    assert _rows(out) == 1 + 4 * s["degree"]
+    assert s["max_error_m"] < 1e-8  # what was written is the converged, applied motion
+    assert not list(out.glob(".*.tmp")) and not list(out.glob("*.png"))
+
+
+def test_ctrl_c_during_ik_keeps_the_samples_done(short_scenario, tmp_path, monkeypatch, capsys):
+    real, calls = ik_module.converge_pose, []
+
+    def converge(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 30:
+            os.kill(os.getpid(), signal.SIGINT)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(ik_module, "converge_pose", converge)
+    out = tmp_path / "a"
+    assert main(["run", str(short_scenario), "--method", "ik", "--out", str(out)]) == 130
+    s = _summary(out)
+    assert s["status"] == "interrupted" and _rows(out) == 30 and s["samples"] == 30
+    assert s["duration_s"] == pytest.approx(29 * s["dt_s"])
+    assert "interrupted" in capsys.readouterr().err
+
+
+def test_sigint_to_a_running_process(short_scenario, tmp_path):
+    """The real thing: a subprocess, SIGINT once its progress bar shows three steps done."""
+    out = tmp_path / "c"
+    env = dict(os.environ, POSEOPT_PROGRESS="1")
+    proc = subprocess.Popen([sys.executable, "-m", "poseopt.cli", "run", str(short_scenario), "--method", "mppo",
+                             "--out", str(out)], stderr=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
+    seen: list[bytes] = []
+    reader = threading.Thread(target=lambda: seen.extend(iter(lambda: proc.stderr.read(1), b"")), daemon=True)
+    reader.start()
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and proc.poll() is None:
+        done = [int(m) for m in re.findall(r"mppo: steps:[^|]*\|[^|]*\|\s*(\d+)/", b"".join(seen).decode(errors="replace"))]
+        if done and max(done) >= 3:
+            proc.send_signal(signal.SIGINT)
+            break
+        time.sleep(0.05)
+    assert proc.wait(timeout=120) == 130
+    reader.join(timeout=10)
+    err = b"".join(seen).decode(errors="replace")
+    assert "Traceback" not in err and "poseopt: interrupted: mppo: wrote what was done" in err
+    s = _summary(out)
+    assert s["status"] == "interrupted" and 3 <= s["steps"] and _rows(out) == 1 + s["steps"] * s["degree"]
+    assert not list(out.glob(".*.tmp"))
+
+
+# ----------------------------------------------------------------------------- solver faults
+def test_iteration_limit_of_one_is_recovered_by_the_cold_retry(short_scenario, tmp_path):
+    """Every warm solve stops after 1 iteration; every cold retry converges: the run recovers."""
+    f = _derived(tmp_path, short_scenario, "[methods.mppo]\nmax_iter = 1\n")
+    result = poseopt.run(poseopt.load_scenario(f), "mppo")
+    s = result.summary()
+    assert s["status"] == "ok" and s["solver_status"] == {"Solve_Succeeded": s["steps"]}
+    assert s["retried_steps"] == s["steps"] - 1  # all but the first (cold anyway) step
+    assert s["fallback_steps"] == [] and s["at_rest"] and s["max_error_m"] < 1e-8
+
+
+def test_iteration_limit_of_one_everywhere_is_counted_and_never_called_success(short_scenario, tmp_path, capsys):
+    f = _derived(tmp_path, short_scenario, "[methods.mppo]\nmax_iter = 1\ncold_max_iter = 1\nsettle_limit = 0.2\n")
+    out = tmp_path / "c"
+    assert main(["run", str(f), "--method", "mppo", "--out", str(out)]) == 0
+    s = _summary(out)
+    assert s["status"] == "degraded"
+    assert s["solver_status"] == {"Maximum_Iterations_Exceeded": s["steps"]}  # every step, counted once
+    assert len(s["fallback_steps"]) == s["steps"] and s["unconverged_steps"]
+    err = capsys.readouterr().err
+    assert "not every step converged" in err and "steps applied a fallback" in err
+    assert "the TCP leaves the path" in err  # and the consequence is said, not hidden
+
+
+def _poisoned_gravity(robot, y_limit: float) -> ca.Function:
+    """g(q) that turns NaN once the TCP is above ``y_limit``: a model function failing mid-path."""
+    q = ca.SX.sym("q", robot.n)
+    tcp_y = robot.forward_kinematics(q)[1]
+    return ca.Function("gravity", [q], [ca.if_else(tcp_y > y_limit, ca.DM.nan(robot.n), robot.gravity(q))])
+
+
+def test_nan_from_a_model_function_stops_the_run_with_a_clear_status(short_scenario, tmp_path, monkeypatch,
+                                                                        capsys):
+    real = mppo_module.build_horizon_nlp
+
+    def build(robot, drives, settings):
+        return real(dataclasses.replace(robot, gravity=_poisoned_gravity(robot, 0.9)), drives, settings)
+
+    monkeypatch.setattr(mppo_module, "build_horizon_nlp", build)
+    out = tmp_path / "c"
+    assert main(["run", str(short_scenario), "--method", "mppo", "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    line = [x for x in err.splitlines() if x.startswith("poseopt: error:")]
+    assert len(line) == 1 and "Invalid_Number_Detected" in line[0] and "wrote what was done" in line[0]
+    assert "Traceback" not in err
+    s = _summary(out)
+    assert s["status"] == "failed" and "Invalid_Number_Detected" in s["failure"]
+    assert s["solver_status"]["Invalid_Number_Detected"] >= 1
+    assert len(s["fallback_steps"]) == s["horizon"] - 1  # the last plan was used up before stopping
+    assert s["duration_s"] < 4.0 and s["limit_violations"] == {} and s["max_error_m"] < 1e-8
+    data = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+    assert np.all(np.isfinite(data)) and data[:, -4].max() < 0.9 + 1e-9  # tcp_y never entered the NaN region
+
+
+# ----------------------------------------------------------------------------- reuse, determinism
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.suffix in (".csv", ".json", ".txt")}
+
+
+def test_compare_again_reuses_finished_results(compared, tmp_path, monkeypatch, capsys):
+    out = tmp_path / "out"
+    shutil.copytree(compared.out, out)
+    before = _snapshot(out)
+    monkeypatch.setattr(api, "run", lambda *a, **k: pytest.fail("a finished result was recomputed"))
+    assert main(["compare", str(compared.scenario), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert printed.count("reusing the finished result") == 4
+    assert _snapshot(out) == before  # the same table and files, from the rebuilt results
+
+
+def test_compare_recomputes_what_is_interrupted_stale_or_asked_for(compared, tmp_path, monkeypatch):
+    """Which results count as finished; the recomputation itself is stood in for by the first
+    compare's result (a real recomputation is the determinism test below)."""
+    from poseopt.report.files import read_result
+
+    out = tmp_path / "out"
+    shutil.copytree(compared.out, out)
+    s = _summary(out / "energy-ik")
+    (out / "energy-ik" / "summary.json").write_text(json.dumps({**s, "status": "interrupted"}))
+    s = _summary(out / "mppo-3joint")
+    (out / "mppo-3joint" / "summary.json").write_text(json.dumps({**s, "scenario_digest": "0" * 16}))
+    s = _summary(out / "ik")
+    (out / "ik" / "summary.json").write_text(json.dumps({**s, "poseopt_version": "0.0.0"}))
+    ran: list[str] = []
+    monkeypatch.setattr(api, "run", lambda sc, method, **k: ran.append(method) or read_result(compared.out / method, sc,
+                                                                                            method))
+    assert main(["compare", str(compared.scenario), "--out", str(out)]) == 0
+    assert ran == ["ik", "energy-ik", "mppo-3joint"]
+    assert _summary(out / "energy-ik")["status"] == "ok"  # rewritten
+    assert _summary(out / "ik")["poseopt_version"] == poseopt.__version__
+    ran.clear()
+    assert main(["compare", str(compared.scenario), "--out", str(out), "--fresh"]) == 0
+    assert ran == ["ik", "energy-ik", "mppo", "mppo-3joint"]
+
+
+def test_same_scenario_gives_identical_result_files(compared, tmp_path):
+    """Determinism: a fresh MPPO run gives the compare run's files byte for byte, timings aside."""
+    out = tmp_path / "again"
+    assert main(["run", str(compared.scenario), "--method", "mppo", "--out", str(out)]) == 0
+    first = compared.out / "mppo"
+    assert (out / "trajectory.csv").read_bytes() == (first / "trajectory.csv").read_bytes()
+    a, b = _summary(out), _summary(first)
+    assert {k: v for k, v in a.items() if k not in TIMING_KEYS} == {k: v for k, v in b.items() if k not in TIMING_KEYS}
+
+
+def test_a_rebuilt_result_evaluates_as_the_original(compared):
+    """trajectory.csv keeps every digit: the rebuilt collocation result has the same energy and
+    dense error as the solver's, and its interval polynomials join up."""
+    from poseopt.report.files import read_result
+
+    scenario = poseopt.load_scenario(compared.scenario)
+    result = read_result(compared.out / "mppo", scenario, "mppo")
+    s = _summary(compared.out / "mppo")
+    assert result is not None and result.summary()["energy_J"] == s["energy_J"]
+    assert result.summary()["max_error_dense_m"] == s["max_error_dense_m"]
+    states = result.trajectory.states
+    assert np.array_equal(states[1:, 0], states[:-1, -1])
+    assert np.allclose(result.trajectory.weights.sum(), len(states) * s["h_s"] * Collocation(s["degree"]).B.sum())
+    assert read_result(compared.out / "mppo", scenario, "ik") is None  # another method's folder
