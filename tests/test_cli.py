@@ -69,9 +69,17 @@ def test_compare_writes_one_folder_per_method_and_a_table(compared):
     summary = _check_folder(out / "mppo", ["rail", "shoulder", "elbow", "hex_x", "hex_y"])
     assert summary["steps"] > 0 and set(summary["step_ms"]) == {"median", "p95", "max"}
     assert sum(summary["solver_status"].values()) >= summary["steps"]
+    scaled = _check_folder(out / "smppo", ["rail", "shoulder", "elbow", "hex_x", "hex_y"])
+    assert scaled["timing_law"] == "optimised" and scaled["duration_s"] < summary["duration_s"]
     _check_figures(out / "energy-ik")
     _check_figures(out / "mppo", ("fig6_paths", "fig7_errors", "fig8_states_energy"))
-    _check_figures(out, ("fig3_poses", "fig4_states", "fig6_paths", "fig7_errors", "fig8_states_energy"))
+    _check_figures(out, ("fig3_poses", "fig4_states", "fig6_paths", "fig7_errors", "fig8_states_energy",
+                         "fig9_paths_smppo", "fig10_timing_law", "fig11_energy", "fig12_energy_mech"))
+    report = (out / "report.html").read_text()
+    assert report.count("data:image/png;base64,") == 9 and "src=\"http" not in report  # self-contained
+    for method in ("ik", "energy-ik", "mppo", "mppo-3joint", "smppo"):
+        assert f"<td>{method}</td>" in report
+    assert "4.78 %" in report and "casadi" in report and "poseopt" in report
     assert (out / "comparison.txt").read_text().strip() in printed
     assert not list(out.rglob(".*.tmp"))  # no temporary file left behind
 

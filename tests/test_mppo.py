@@ -12,7 +12,7 @@ import poseopt
 from poseopt.feasibility import start_pose
 from poseopt.methods.collocation import Collocation
 from poseopt.methods.mppo import IpoptSolver, build_horizon_nlp
-from poseopt.methods.receding import run_receding
+from poseopt.methods.receding import FixedTiming, run_receding
 
 SETTINGS = {"horizon": 8, "h": 0.05, "degree": 3}
 
@@ -171,7 +171,7 @@ def test_failed_step_is_retried_then_falls_back_and_is_counted(short):
     nlp = build_horizon_nlp(robot, short.drives_for(robot), short.mppo)
     solver = _FailingSolver(nlp, fail_calls={4, 5})  # step 3: the warm solve and its cold retry fail
     q0 = start_pose(short, robot)
-    run = run_receding(nlp, solver, short.path, short.timing, np.concatenate([q0, np.zeros(robot.n)]))
+    run = run_receding(nlp, solver, FixedTiming(nlp, short.path, short.timing), np.concatenate([q0, np.zeros(robot.n)]))
     assert run.status["Injected_Failure"] == 1 and run.retried == 1
     assert run.fallback_steps == [3] and run.unconverged_steps == []
     for before, after in zip(run.states[:-1], run.states[1:]):  # applied intervals join up

@@ -165,7 +165,7 @@ def test_nan_from_a_model_function_stops_the_run_with_a_clear_status(short_scena
 
 # ----------------------------------------------------------------------------- reuse, determinism
 def _snapshot(folder: Path) -> dict[str, bytes]:
-    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.suffix in (".csv", ".json", ".txt")}
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
 
 
 def test_compare_again_reuses_finished_results(compared, tmp_path, monkeypatch, capsys):
@@ -175,8 +175,8 @@ def test_compare_again_reuses_finished_results(compared, tmp_path, monkeypatch, 
     monkeypatch.setattr(api, "run", lambda *a, **k: pytest.fail("a finished result was recomputed"))
     assert main(["compare", str(compared.scenario), "--out", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert printed.count("reusing the finished result") == 4
-    assert _snapshot(out) == before  # the same table and files, from the rebuilt results
+    assert printed.count("reusing the finished result") == 5
+    assert _snapshot(out) == before  # the same table, figures and report, from the rebuilt results
 
 
 def test_compare_recomputes_what_is_interrupted_stale_or_asked_for(compared, tmp_path, monkeypatch):
@@ -201,7 +201,7 @@ def test_compare_recomputes_what_is_interrupted_stale_or_asked_for(compared, tmp
     assert _summary(out / "ik")["poseopt_version"] == poseopt.__version__
     ran.clear()
     assert main(["compare", str(compared.scenario), "--out", str(out), "--fresh"]) == 0
-    assert ran == ["ik", "energy-ik", "mppo", "mppo-3joint"]
+    assert ran == ["ik", "energy-ik", "mppo", "mppo-3joint", "smppo"]
 
 
 def test_same_scenario_gives_identical_result_files(compared, tmp_path):

@@ -73,7 +73,8 @@ def check(scenario: Scenario, method: str) -> None:
     """Feasibility checks before solving: the feed against the speed limits, the start pose and
     the reachability of the whole path."""
     robot = robot_for(scenario, method)
-    check_speed(scenario, robot)
+    if METHODS[method].timing == "reference":  # sMPPO's feed is bounded, not demanded
+        check_speed(scenario, robot)
     check_reachable(scenario, robot)
 
 

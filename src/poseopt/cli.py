@@ -14,6 +14,7 @@ from poseopt.feasibility import check_reachable, check_speed
 from poseopt.methods import METHODS
 from poseopt.report.figures import write_figures
 from poseopt.report.files import read_result, write_atomic, write_result
+from poseopt.report.html import write_html_report
 from poseopt.report.tables import comparison_table
 from poseopt.scenario import load_scenario
 
@@ -28,7 +29,8 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run one method and write its result files")
     p.add_argument("scenario", help=scen)
     p.add_argument("--method", required=True, choices=list(METHODS),
-                   help="the method to run (mppo-3joint: MPPO on the robot without its additional joints)")
+                   help="the method to run (mppo-3joint: MPPO on the robot without its additional joints; "
+                        "smppo: MPPO with the timing law optimised)")
     p.add_argument("--out", required=True, type=Path, help="output folder (trajectory.csv, summary.json)")
     p.add_argument("--horizon", choices=("receding", "full"), default="receding",
                    help="MPPO: receding horizon (default) or the whole task as one NLP, started from it")
@@ -60,6 +62,8 @@ def _warn_limits(method: str, summary: dict) -> None:
     if summary.get("at_rest") is False:
         warn(f"not at rest {summary['settle_time_s']:g} s after the path's end; "
              f"TCP speed left {summary['tcp_speed_end_m_s']:.3g} m/s")
+    if summary.get("path_end_s", 0.0) is None:
+        warn("the path was not done within the run (see max_duration)")
     if summary["max_error_m"] > 1e-6:
         warn(f"the TCP leaves the path by up to {summary['max_error_m']:.3g} m at the samples")
 
@@ -115,9 +119,10 @@ def _compare(args: argparse.Namespace) -> int:
     write_figures(results, args.out)
     table = comparison_table(summaries)
     write_atomic(args.out / "comparison.txt", table + "\n")
+    report = write_html_report(results, summaries, args.out)
     print(f"scenario {scenario.name}: {scenario.description}")
     print(table)
-    print(f"results in {args.out}")
+    print(f"results in {args.out}, report {report}")
     return 0
 
 

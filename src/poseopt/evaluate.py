@@ -43,9 +43,9 @@ class Evaluation:
     max_error_dense_m: float
     limit_violations: dict[str, dict[str, float]]
 
-    def cumulative_energy(self, weights: np.ndarray) -> np.ndarray:
-        """E(t) at the samples (running sum of the quadrature)."""
-        return np.cumsum(weights * self.P_w)
+    def cumulative_energy(self, weights: np.ndarray, part: str = "P_w") -> np.ndarray:
+        """E(t) at the samples (running sum of the quadrature); ``part="P_mech"``: its mechanical part."""
+        return np.cumsum(weights * getattr(self, part))
 
 
 def evaluate(traj: Trajectory, robot: Robot, drives: DriveModel, path: ReferencePath,

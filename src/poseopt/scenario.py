@@ -8,6 +8,7 @@ naming the file the offending value came from, the dotted field and what is allo
 from __future__ import annotations
 
 import copy
+import dataclasses
 import hashlib
 import json
 import math
@@ -72,6 +73,23 @@ class MPPOSettings:
 
 
 @dataclass(frozen=True)
+class SMPPOSettings(MPPOSettings):
+    """Method D, sMPPO (eq. 6.1-6.10): MPPO with the timing law s(t) optimised too.
+
+    Every MPPO setting applies (``[methods.smppo]`` starts from ``[methods.mppo]``'s values), plus:
+    """
+
+    feed_weight: float = 400.0  # [W s^2/m^2] lambda of eq. (6.10), on the feed sd^2 (not s^2)
+    feed_min: float = 0.0  # [m/s] bounds on the feed sd (spec: 0 <= sd <= 0.4 m/s)
+    feed_max: float = 0.4
+    progress_weight: float | None = None  # [J/m] each metre of path left after the horizon; None:
+    #                                       the holding power at the current pose / feed_max
+    max_duration: float = 90.0  # [s] the run stops (and says so) if the path is not done by then;
+    #                             default: twice the longer of the reference duration and L / feed_max
+    max_step_time: float = 5.0  # [s] wall time per step (a step that stalls falls back, as in C)
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A validated scenario: the robot, drives, path, timing law and method settings."""
 
@@ -86,6 +104,7 @@ class Scenario:
     ik: IKSettings
     energy_ik: EnergyIKSettings
     mppo: MPPOSettings
+    smppo: SMPPOSettings
     data: dict[str, Any] = field(repr=False, compare=False)  # the merged TOML, for reports
 
     @cached_property
@@ -107,6 +126,46 @@ class Scenario:
         """A hash of the merged scenario data (and the waypoints), stable across runs."""
         text = json.dumps(self.data, sort_keys=True, default=str) + repr(self.path.waypoints.tobytes())
         return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _mppo_settings(c: _Table, m: MPPOSettings, cls: type = MPPOSettings, **extra: Any) -> Any:
+    """The MPPO settings of a ``[methods.mppo]``-like table, each defaulting to ``m``'s."""
+    return cls(
+        h=c.number("h", m.h, gt=0.0, le=1.0, unit="s"),
+        horizon=c.integer("horizon", m.horizon, ge=1, le=5000),
+        degree=c.integer("degree", m.degree, ge=1, le=9),
+        formulation=c.string("formulation", m.formulation, choices=("collocated", "paper")),
+        terminal_cost=c.string("terminal_cost", m.terminal_cost, choices=("energy", "stored", "none")),
+        terminal_hold_time=c.number("terminal_hold_time", m.terminal_hold_time, ge=0.0, unit="s"),
+        torque_smoothing=c.number("torque_smoothing", m.torque_smoothing, ge=0.0, unit="J"),
+        rest_after=c.number("rest_after", m.rest_after, ge=0.0, unit="s"),
+        settle_limit=c.number("settle_limit", m.settle_limit, ge=0.0, unit="s"),
+        tol=c.number("tol", m.tol, gt=0.0),
+        max_iter=c.integer("max_iter", m.max_iter, ge=1, le=100_000),
+        max_step_time=c.number("max_step_time", m.max_step_time, gt=0.0, unit="s"),
+        cold_max_iter=c.integer("cold_max_iter", m.cold_max_iter, ge=1, le=1_000_000),
+        cold_max_time=c.number("cold_max_time", m.cold_max_time, gt=0.0, unit="s"),
+        **extra,
+    )
+
+
+def _smppo_settings(c: _Table, mppo: MPPOSettings, length: float, duration: float) -> SMPPOSettings:
+    """``[methods.smppo]``: MPPO's settings (as ``[methods.mppo]`` gives them) plus the time scaling."""
+    d = SMPPOSettings
+    feed_min = c.number("feed_min", d.feed_min, ge=0.0, unit="m/s")
+    feed_max = c.number("feed_max", d.feed_max, gt=0.0, unit="m/s")
+    if feed_max <= feed_min:
+        c.fail("feed_max", f"must be > feed_min = {feed_min:g} m/s, got {feed_max:g}")
+    progress = c.get("progress_weight", None, required=False)
+    if progress is not None:
+        progress = c.number("progress_weight", ge=0.0, unit="J/m")
+    max_duration = c.number("max_duration", 2 * max(duration, length / feed_max), gt=0.0, unit="s")
+    if max_duration < length / feed_max:
+        c.fail("max_duration", f"must be >= the path at the highest feed, {length / feed_max:.3g} s, got {max_duration:g}")
+    base = dataclasses.replace(mppo, max_step_time=min(mppo.max_step_time, d.max_step_time))
+    return _mppo_settings(c, base, SMPPOSettings, feed_weight=c.number("feed_weight", d.feed_weight, ge=0.0,
+                                                                       unit="W s^2/m^2"),
+                          feed_min=feed_min, feed_max=feed_max, progress_weight=progress, max_duration=max_duration)
 
 
 # --------------------------------------------------------------------------- loading
@@ -346,23 +405,10 @@ def _validate(data: dict, origin: _Origin, label: str) -> Scenario:
     )
     b.done()
     c = methods.table("mppo", required=False)
-    m = MPPOSettings
-    mppo = MPPOSettings(
-        h=c.number("h", m.h, gt=0.0, le=1.0, unit="s"),
-        horizon=c.integer("horizon", m.horizon, ge=1, le=5000),
-        degree=c.integer("degree", m.degree, ge=1, le=9),
-        formulation=c.string("formulation", m.formulation, choices=("collocated", "paper")),
-        terminal_cost=c.string("terminal_cost", m.terminal_cost, choices=("energy", "stored", "none")),
-        terminal_hold_time=c.number("terminal_hold_time", m.terminal_hold_time, ge=0.0, unit="s"),
-        torque_smoothing=c.number("torque_smoothing", m.torque_smoothing, ge=0.0, unit="J"),
-        rest_after=c.number("rest_after", m.rest_after, ge=0.0, unit="s"),
-        settle_limit=c.number("settle_limit", m.settle_limit, ge=0.0, unit="s"),
-        tol=c.number("tol", m.tol, gt=0.0),
-        max_iter=c.integer("max_iter", m.max_iter, ge=1, le=100_000),
-        max_step_time=c.number("max_step_time", m.max_step_time, gt=0.0, unit="s"),
-        cold_max_iter=c.integer("cold_max_iter", m.cold_max_iter, ge=1, le=1_000_000),
-        cold_max_time=c.number("cold_max_time", m.cold_max_time, gt=0.0, unit="s"),
-    )
+    mppo = _mppo_settings(c, MPPOSettings())
+    c.done()
+    c = methods.table("smppo", required=False)
+    smppo = _smppo_settings(c, mppo, path.length, duration)
     c.done()
     methods.done()
     top.done()
@@ -378,6 +424,7 @@ def _validate(data: dict, origin: _Origin, label: str) -> Scenario:
         ik=ik,
         energy_ik=energy_ik,
         mppo=mppo,
+        smppo=smppo,
         data=data,
     )
 

@@ -68,10 +68,11 @@ class Trajectory:
 class CollocationTrajectory(Trajectory):
     """A collocation result: rows at t_0 and every collocation point, plus each interval's polynomials.
 
-    ``states[k]`` holds the d + 1 state values [q, qd] of interval k (tau_0 = 0, then the
-    collocation points), ``h`` the interval length; ``sample`` evaluates the Lagrange polynomials,
+    ``states[k]`` holds the d + 1 state values [q, qd] (sMPPO: [q, qd, s, sd]) of interval k
+    (tau_0 = 0, then the collocation points), ``h`` the interval length; ``sample`` evaluates the Lagrange polynomials,
     so the tracking error can be checked between the collocation points (paper Fig. 7).
-    ``path_parameter`` gives s(t) exactly where the timing law is fixed (method C).
+    ``path_parameter`` gives s(t) exactly where the timing law is fixed (method C); without it, s
+    comes from the states' polynomial where s is a state (method D).
     """
 
     states: np.ndarray | None = None  # (K, d+1, 2n)
@@ -91,5 +92,10 @@ class CollocationTrajectory(Trajectory):
         weights = self.colloc.state_weights(tau)  # (len(t), d+1)
         n = self.q.shape[1]
         q = np.einsum("tr,trx->tx", weights, self.states[k][:, :, :n])
-        s = self.path_parameter(t) if self.path_parameter is not None else np.interp(t, self.t, self.s)
+        if self.path_parameter is not None:  # a fixed timing law
+            s = self.path_parameter(t)
+        elif self.states.shape[2] > 2 * n:  # s is a collocated state (sMPPO): its polynomial
+            s = np.einsum("tr,tr->t", weights, self.states[k][:, :, 2 * n])
+        else:
+            s = np.interp(t, self.t, self.s)
         return q, s

@@ -12,6 +12,7 @@ import numpy as np
 
 from poseopt.methods.ik import energy_ik, pseudo_inverse_ik
 from poseopt.methods.mppo import mppo, mppo_offline
+from poseopt.methods.smppo import smppo
 from poseopt.model import Robot
 from poseopt.scenario import Scenario
 from poseopt.trajectory import Trajectory
@@ -24,6 +25,7 @@ class MethodSpec:
     robot: str  # "reduced" | "full"
     solve: Callable[[Scenario, Robot, np.ndarray], Trajectory]
     solve_offline: Callable[[Scenario, Robot, np.ndarray], Trajectory] | None = None  # --horizon full
+    timing: str = "reference"  # "reference": follows the scenario's timing law; "optimised": its own
 
 
 METHODS: dict[str, MethodSpec] = {
@@ -46,6 +48,11 @@ METHODS: dict[str, MethodSpec] = {
         lambda sc, robot, q0: mppo(robot, sc.drives_for(robot), sc.path, sc.timing, q0, sc.mppo, method="mppo-3joint"),
         lambda sc, robot, q0: mppo_offline(robot, sc.drives_for(robot), sc.path, sc.timing, q0, sc.mppo,
                                            method="mppo-3joint"),
+    ),
+    "smppo": MethodSpec(
+        "smppo", "D: sMPPO", "full",
+        lambda sc, robot, q0: smppo(robot, sc.drives_for(robot), sc.path, q0, sc.smppo, method="smppo"),
+        timing="optimised",
     ),
 }
 

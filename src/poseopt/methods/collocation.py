@@ -72,6 +72,14 @@ class Collocation:
         """(len(tau), d+1): d/dtau of the state polynomial at tau."""
         return np.array([[b.deriv()(t) for b in self.state_basis] for t in np.atleast_1d(tau)])
 
+    def rates(self, values: np.ndarray, h: float, start: float = 0.0) -> np.ndarray:
+        """d/dt of each interval's polynomial through ``values`` (K, d+1), at every collocation point.
+
+        Rows like a trajectory's: ``start`` (the rate at t_0, which collocation does not fix), then
+        interval by interval the d collocation points.
+        """
+        return np.concatenate([[start], (np.asarray(values) @ self.C[:, 1:]).ravel() / h])
+
     def control_weights(self, tau: np.ndarray) -> np.ndarray:
         """(len(tau), d): the torque polynomial through tau_1..tau_d evaluated at tau."""
         basis = _lagrange_basis(self.tau[1:])

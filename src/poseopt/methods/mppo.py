@@ -37,13 +37,15 @@ from poseopt.errors import SolverError
 from poseopt.interrupt import trap
 from poseopt.methods.collocation import Collocation
 from poseopt.methods.ik import differentiate
-from poseopt.methods.receding import RecedingResult, run_receding
+from poseopt.methods.receding import FixedTiming, RecedingResult, run_receding
 from poseopt.model import DriveModel, Robot
+from poseopt.path import ReferencePath
 from poseopt.scenario import MPPOSettings
 from poseopt.trajectory import CollocationTrajectory, run_status
 
 SERVO_SCALE = 1e3  # servo residuals in mm: IPOPT's tolerance then means micrometres
 COST_SCALE = 1e-2  # [1/J]: the horizon's energy (tens to hundreds of J) to order one
+PATH_ACCEL_SCALE = 1.0  # [m/s^2] sMPPO: the path acceleration sdd in the NLP is sdd / this
 
 
 @dataclass
@@ -59,7 +61,10 @@ class HorizonNLP:
     f: ca.SX  # cost (scaled by COST_SCALE)
     g: ca.SX  # constraints, interval-major, all equalities
     energy: ca.Function  # (x, p) -> the horizon's drive energy (quadrature of P_w) [J]
-    n_torques: int  # torque values per interval: d (collocated) or 1 (paper)
+    n_torques: int  # control values per interval: d (collocated) or 1 (paper)
+    n_extra: int = 0  # 1 for sMPPO: the states s, sd after [q, qd], and the control sdd
+    extra_scale: tuple[float, ...] = ()  # the extra controls' scale in the NLP's variables
+    extra_bounds: tuple[tuple[float, float], ...] = ()  # sMPPO: (0, L) for s, the feed limits for sd
 
     # ------------------------------------------------------------------ layout
     @property
@@ -75,8 +80,23 @@ class HorizonNLP:
         return self.colloc.degree
 
     @property
+    def nx(self) -> int:
+        """State size at a collocation point: [q, qd] (+ the extra states)."""
+        return 2 * self.n + 2 * self.n_extra
+
+    @property
+    def nu(self) -> int:
+        """Control size: the torques (+ the extra controls)."""
+        return self.n + self.n_extra
+
+    @property
+    def u_scale(self) -> np.ndarray:
+        """Each control's scale: the NLP's variables are the controls divided by it (order one)."""
+        return np.concatenate([self.robot.max_effort, self.extra_scale])
+
+    @property
     def per_interval(self) -> int:
-        return self.d * 2 * self.n + self.n_torques * self.n
+        return self.d * self.nx + self.n_torques * self.nu
 
     @property
     def constraints_per_interval(self) -> int:
@@ -91,15 +111,15 @@ class HorizonNLP:
         return np.zeros(self.g.numel())
 
     def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(X: (N, d, 2n) collocation states, U: (N, n_torques, n) torques in N m / N)."""
+        """(X: (N, d, nx) collocation states, U: (N, n_torques, nu) controls: torques in N m / N, ...)."""
         blocks = np.asarray(w, float).reshape(self.N, self.per_interval)
-        xs = blocks[:, : self.d * 2 * self.n].reshape(self.N, self.d, 2 * self.n)
-        us = blocks[:, self.d * 2 * self.n :].reshape(self.N, self.n_torques, self.n) * self.robot.max_effort
+        xs = blocks[:, : self.d * self.nx].reshape(self.N, self.d, self.nx)
+        us = blocks[:, self.d * self.nx :].reshape(self.N, self.n_torques, self.nu) * self.u_scale
         return xs, us
 
     def pack(self, xs: np.ndarray, us: np.ndarray) -> np.ndarray:
-        """The NLP vector of states and (physical) torques: the inverse of :meth:`unpack`."""
-        scaled = np.asarray(us, float) / self.robot.max_effort
+        """The NLP vector of states and (physical) controls: the inverse of :meth:`unpack`."""
+        scaled = np.asarray(us, float) / self.u_scale
         return np.concatenate([xs.reshape(self.N, -1), scaled.reshape(self.N, -1)], axis=1).ravel()
 
     def shift(self, w: np.ndarray, per: int | None = None) -> np.ndarray:
@@ -114,8 +134,10 @@ class HorizonNLP:
         k = np.arange(self.N)[:, None]
         return t0 + (k + self.colloc.tau[None, 1:]) * self.settings.h
 
-    def parameters(self, x0: np.ndarray, references: np.ndarray, remaining: float, tau_prev: np.ndarray) -> np.ndarray:
-        """Parameter vector: x0, the references p(s(t_k,j)) (N, d, 2), hold time, credit, last torque.
+    def parameters(self, x0: np.ndarray, references: np.ndarray | None, remaining: float, tau_prev: np.ndarray,
+                   progress: float = 0.0) -> np.ndarray:
+        """Parameter vector: x0, the references p(s(t_k,j)) (N, d, 2; none when time-scaled), hold
+        time, credit, last control, and (time-scaled) the progress weight [J/m].
 
         The terminal pose's holding power counts for the path time remaining after the horizon,
         or at most ``terminal_hold_time`` when that is set (the time the robot would need to
@@ -124,7 +146,9 @@ class HorizonNLP:
         hold = max(remaining, 0.0)  # remaining < 0: the horizon covers the task's end
         if self.settings.terminal_hold_time > 0.0:
             hold = min(hold, self.settings.terminal_hold_time)
-        return np.concatenate([x0, references.ravel(), [hold, float(remaining > 0.0)], tau_prev])
+        refs = [] if references is None else np.ravel(references)
+        extra = [progress] if self.n_extra else []
+        return np.concatenate([x0, refs, [hold, float(remaining > 0.0)], tau_prev, extra])
 
     def bounds(self, t0: float, rest_from: float) -> tuple[np.ndarray, np.ndarray]:
         """lbx, ubx: joint ranges, speeds and efforts; qd = 0 at interval ends later than ``rest_from``.
@@ -135,61 +159,88 @@ class HorizonNLP:
         fixes the hexapod's velocity by v_{k+1} = 2 (p_{k+1} - p_k) / h - v_k, which alternates
         for ever once the TCP holds still, so rest would make every later step infeasible.
         """
-        r = self.robot
-        lo_x = np.tile(np.concatenate([r.lower, -r.max_speed]), (self.N, self.d, 1))
-        hi_x = np.tile(np.concatenate([r.upper, r.max_speed]), (self.N, self.d, 1))
+        r, n = self.robot, self.n
+        (s_lo, s_hi), (sd_lo, sd_hi) = self.extra_bounds if self.n_extra else ((0.0, 0.0), (0.0, 0.0))
+        extra_lo, extra_hi = ([s_lo, sd_lo], [s_hi, sd_hi]) if self.n_extra else ([], [])
+        lo_x = np.tile(np.concatenate([r.lower, -r.max_speed, extra_lo]), (self.N, self.d, 1))
+        hi_x = np.tile(np.concatenate([r.upper, r.max_speed, extra_hi]), (self.N, self.d, 1))
         at_rest = self.collocation_times(t0) >= rest_from - 1e-12
         at_rest[:, :-1] = False  # boundaries (tau_d = 1) only
         if self.settings.formulation == "paper":
             at_rest[:] = False
-        lo_x[at_rest, self.n :] = 0.0
-        hi_x[at_rest, self.n :] = 0.0
-        lo_u = np.tile(-r.max_effort, (self.N, self.n_torques, 1))
-        hi_u = np.tile(r.max_effort, (self.N, self.n_torques, 1))
+        speeds = np.r_[n: 2 * n, 2 * n + 1: self.nx: 2]  # qd (and sd)
+        for i in speeds:
+            lo_x[at_rest, i] = 0.0
+            hi_x[at_rest, i] = 0.0
+        u_lim = np.concatenate([r.max_effort, [np.inf] * self.n_extra])  # sdd: limited by the torques only
+        lo_u = np.tile(-u_lim, (self.N, self.n_torques, 1))
+        hi_u = np.tile(u_lim, (self.N, self.n_torques, 1))
         return self.pack(lo_x, lo_u), self.pack(hi_x, hi_u)
 
 
-def build_horizon_nlp(robot: Robot, drives: DriveModel, settings: MPPOSettings) -> HorizonNLP:
-    """Transcribe one horizon of eq. (5.8)-(5.15) by Radau collocation (see the module doc)."""
+def build_horizon_nlp(robot: Robot, drives: DriveModel, settings: MPPOSettings,
+                      path: ReferencePath | None = None) -> HorizonNLP:
+    """Transcribe one horizon of eq. (5.8)-(5.15) by Radau collocation (see the module doc).
+
+    With a ``path`` (method D, sMPPO, eq. 6.1-6.10; ``settings`` a :class:`SMPPOSettings`) the
+    path parameter becomes a collocated state: x = [q, qd, s, sd] with the path acceleration sdd
+    as one more control (so s and sd are continuous), the servo constraint is p(s) = h(q) with
+    p the path's B-spline, sd is bounded by the feed limits, the cost gains -lambda sd^2, and the
+    terminal cost the progress term (L - s_N) x the progress weight.
+    """
+    scaled_time = path is not None
     n, d, big_n, h = robot.n, settings.degree, settings.horizon, settings.h
+    n_extra = 1 if scaled_time else 0
+    nx, nu = 2 * n + 2 * n_extra, n + n_extra
     colloc = Collocation(d, "radau")
     c_mat, b_w = colloc.C, colloc.B
     n_tau = d if settings.formulation == "collocated" else 1
-    x0 = ca.SX.sym("x0", 2 * n)
-    refs = ca.SX.sym("refs", 2, big_n * d)  # p(s(t_k,j)), column k*d + j - 1
+    x0 = ca.SX.sym("x0", nx)
+    refs = ca.SX.sym("refs", 2, 0 if scaled_time else big_n * d)  # p(s(t_k,j)), column k*d + j - 1
     remaining = ca.SX.sym("remaining")  # [s] how long the terminal pose counts as held (see parameters)
     credit = ca.SX.sym("credit")  # 1 while the task goes on past the horizon's end, else 0
-    tau_prev = ca.SX.sym("tau_prev", n)  # the torque applied last, for the smoothing term
+    u_prev = ca.SX.sym("u_prev", nu)  # the control applied last, for the smoothing term
+    progress = ca.SX.sym("progress", n_extra)  # [J/m] what each metre of path left is worth (sMPPO)
+    extra_scale = (PATH_ACCEL_SCALE,) if scaled_time else ()
+    u_max = ca.DM(np.concatenate([robot.max_effort, extra_scale]))
     tau_max = ca.DM(robot.max_effort)
     mass_matrix, coriolis, gravity = robot.mass_matrix, robot.coriolis, robot.gravity
     power = drives.power
+    p_of_s = path.casadi if scaled_time else None
 
     w, g, cost, energy = [], [], ca.SX(0), ca.SX(0)
     x_start = x0
-    last_tau = tau_prev
+    last_u = u_prev
     for k in range(big_n):
-        xs = [ca.SX.sym(f"X_{k}_{j}", 2 * n) for j in range(1, d + 1)]
-        scaled = [ca.SX.sym(f"U_{k}_{j}", n) for j in range(n_tau)]  # tau / tau_max
+        xs = [ca.SX.sym(f"X_{k}_{j}", nx) for j in range(1, d + 1)]
+        scaled = [ca.SX.sym(f"U_{k}_{j}", nu) for j in range(n_tau)]  # control / its scale
         w += xs + scaled
-        us = [tau_max * u for u in scaled]
+        us = [u_max * u for u in scaled]
         nodes = [x_start] + xs
-        dyn_q, dyn_qd, servo = [], [], []
+        dyn_q, dyn_qd, dyn_s, servo = [], [], [], []
         for j in range(1, d + 1):
-            q_j, qd_j = nodes[j][:n], nodes[j][n:]
+            q_j, qd_j = nodes[j][:n], nodes[j][n:2 * n]
             x_dot = sum(c_mat[r, j] * nodes[r] for r in range(d + 1)) / h  # eq. (5.9), left side
-            tau_j = us[j - 1] if n_tau == d else us[0]
+            u_j = us[j - 1] if n_tau == d else us[0]
+            tau_j = u_j[:n]
             dyn_q.append(x_dot[:n] - qd_j)
-            dyn_qd.append((mass_matrix(q_j) @ x_dot[n:] + coriolis(q_j, qd_j) - gravity(q_j) - tau_j) / tau_max)
+            dyn_qd.append((mass_matrix(q_j) @ x_dot[n:2 * n] + coriolis(q_j, qd_j) - gravity(q_j) - tau_j) / tau_max)
+            if scaled_time:  # s' = sd, sd' = sdd (eq. 6.2 for the timing law)
+                s_j, sd_j = nodes[j][2 * n], nodes[j][2 * n + 1]
+                dyn_s.append(ca.vertcat(x_dot[2 * n] - sd_j, (x_dot[2 * n + 1] - u_j[n]) / PATH_ACCEL_SCALE))
             if settings.formulation == "collocated" or j == d:
-                servo.append((robot.forward_kinematics(q_j) - refs[:, k * d + j - 1]) * SERVO_SCALE)
+                target = p_of_s(s_j) if scaled_time else refs[:, k * d + j - 1]  # eq. (6.3) / (5.10)
+                servo.append((robot.forward_kinematics(q_j) - target) * SERVO_SCALE)
             p_w = power(tau_j, qd_j)[0]
             energy += h * b_w[j - 1] * p_w
-        for u in us:  # torque changes between consecutive torque values, against chatter
-            cost += settings.torque_smoothing * ca.sumsqr((u - last_tau) / tau_max)
-            last_tau = u
-        g += dyn_q + dyn_qd + servo
+            if scaled_time:  # eq. (6.10), with the feed sd (see SMPPOSettings.feed_weight)
+                cost -= h * b_w[j - 1] * settings.feed_weight * sd_j**2
+        for u in us:  # control changes between consecutive control values, against chatter
+            cost += settings.torque_smoothing * ca.sumsqr((u - last_u) / u_max)
+            last_u = u
+        g += dyn_q + dyn_qd + dyn_s + servo
         x_start = xs[-1]
-    q_end, qd_end = x_start[:n], x_start[n:]
+    q_end, qd_end = x_start[:n], x_start[n:2 * n]
     terminal = ca.SX(0)
     if settings.terminal_cost in ("energy", "stored"):
         # Mechanical energy stored at the horizon's end can be fed back later (regeneration), so
@@ -200,13 +251,16 @@ def build_horizon_nlp(robot: Robot, drives: DriveModel, settings: MPPOSettings) 
         g_end = gravity(q_end)
         holding = ca.sum1(ca.DM(drives.ka) / ca.DM(drives.gear) ** 2 * g_end**2)  # P_loss at rest, tau = -g
         terminal += remaining * holding
+    if scaled_time:  # what the path left after the horizon is worth: progress is rewarded
+        terminal += progress * (path.length - x_start[2 * n])
     cost += energy + terminal
-    x_all, p_all = ca.vertcat(*w), ca.vertcat(x0, ca.vec(refs), remaining, credit, tau_prev)
+    x_all, p_all = ca.vertcat(*w), ca.vertcat(x0, ca.vec(refs), remaining, credit, u_prev, progress)
     return HorizonNLP(
         robot=robot, drives=drives, settings=settings, colloc=colloc,
         x=x_all, p=p_all, f=cost * COST_SCALE, g=ca.vertcat(*g),
         energy=ca.Function("horizon_energy", [x_all, p_all], [energy]),
-        n_torques=n_tau,
+        n_torques=n_tau, n_extra=n_extra, extra_scale=extra_scale,
+        extra_bounds=((0.0, path.length), (settings.feed_min, settings.feed_max)) if scaled_time else (),
     )
 
 
@@ -288,42 +342,51 @@ def mppo(robot: Robot, drives: DriveModel, path, timing, q0: np.ndarray, setting
     """Method C: receding-horizon MPPO along the reference timing law; a CollocationTrajectory."""
     started = time.perf_counter()
     nlp = build_horizon_nlp(robot, drives, settings)
-    solver = IpoptSolver(nlp)
-    x0 = np.concatenate([q0, np.zeros(robot.n)])
-    run = run_receding(nlp, solver, path, timing, x0, label=method)
+    run = receding(nlp, FixedTiming(nlp, path, timing), np.concatenate([q0, np.zeros(robot.n)]), method)
+    return assemble(nlp, run, timing.s, lambda t: timing.evaluate(t)[1], method, time.perf_counter() - started)
+
+
+def receding(nlp: HorizonNLP, task, x0: np.ndarray, method: str) -> RecedingResult:
+    """IPOPT in the receding-horizon loop; an error if not even the first step could be applied."""
+    run = run_receding(nlp, IpoptSolver(nlp), task, x0, label=method)
     if not run.states:  # stopped before the first step was applied: nothing to keep
         if run.failed:
             raise SolverError(f"{method}: {run.failed}; nothing was saved")
         raise KeyboardInterrupt
-    solve_time = time.perf_counter() - started
-    return assemble(nlp, run, timing.s, lambda t: timing.evaluate(t)[1], method, solve_time)
+    return run
 
 
 def assemble(nlp: HorizonNLP, run, s_of_t, sd_of_t, method: str, solve_time: float):
-    """Rows at t_0 and every collocation point of the applied intervals, with their polynomials."""
+    """Rows at t_0 and every collocation point of the applied intervals, with their polynomials.
+
+    ``s_of_t``/``sd_of_t`` give the fixed timing law (C); None takes s and sd from the states (D).
+    """
     n, d, h, col = nlp.n, nlp.d, nlp.settings.h, nlp.colloc
-    states = np.array(run.states)  # (K, d+1, 2n)
-    torques = np.array(run.torques)  # (K, n_torques, n)
+    states = np.array(run.states)  # (K, d+1, nx)
+    torques = np.array(run.torques)[:, :, :n]  # (K, n_torques, n)
     k_count = len(states)
     times = [0.0]
-    qdd0 = (col.state_derivative_weights(0.0)[0] @ states[0][:, n:]) / h
+    qdd0 = (col.state_derivative_weights(0.0)[0] @ states[0][:, n:2 * n]) / h
     tau0 = (col.control_weights(0.0)[0] @ torques[0]) if nlp.n_torques == d else torques[0, 0]
-    q, qd, qdd, tau, weights = [states[0, 0, :n]], [states[0, 0, n:]], [qdd0], [tau0], [0.0]
+    rows, qdd, tau, weights = [states[0, 0]], [qdd0], [tau0], [0.0]
     for k in range(k_count):
         for j in range(1, d + 1):
             times.append((k + col.tau[j]) * h)
-            q.append(states[k, j, :n])
-            qd.append(states[k, j, n:])
-            qdd.append(col.C[:, j] @ states[k][:, n:] / h)
+            rows.append(states[k, j])
+            qdd.append(col.C[:, j] @ states[k][:, n:2 * n] / h)
             tau.append(torques[k, j - 1] if nlp.n_torques == d else torques[k, 0])
             weights.append(h * col.B[j - 1])
+    x_rows = np.array(rows)
+    q, qd = x_rows[:, :n], x_rows[:, n:2 * n]
     t = np.array(times)
-    q_arr, qd_arr = np.array(q), np.array(qd)
+    q_arr, qd_arr = q, qd
     energy_fd = _paper_energy(nlp, t[::d], q_arr[::d])
     end_speed = float(np.linalg.norm(np.asarray(nlp.robot.jacobian(q_arr[-1])) @ qd_arr[-1]))
     step_ms = 1e3 * np.array(run.step_seconds)
     info = {
-        "status": run_status(run.interrupted, bool(run.fallback_steps or run.unconverged_steps), run.failed),
+        "status": run_status(run.interrupted, bool(run.fallback_steps or run.unconverged_steps)
+                             or run.path_end_time is None, run.failed),
+        "path_end_s": run.path_end_time,  # when the path was done (None: not within the run)
         **({"failure": run.failed} if run.failed else {}),
         "solve_time_s": solve_time,
         "steps": k_count,
@@ -343,8 +406,13 @@ def assemble(nlp: HorizonNLP, run, s_of_t, sd_of_t, method: str, solve_time: flo
         "torque_smoothing": nlp.settings.torque_smoothing,
         "h_s": h, "horizon": nlp.N, "degree": d,
     }
+    if s_of_t is not None:
+        s_rows, sd_rows = s_of_t(t), sd_of_t(t)
+    else:  # sd as the rate of the s polynomials (= the sd state to the collocation equations' tolerance),
+        s_rows = x_rows[:, 2 * n]  # which is also what a result read back from trajectory.csv gets
+        sd_rows = col.rates(states[:, :, 2 * n], h, start=float(x_rows[0, 2 * n + 1]))
     return CollocationTrajectory(
-        method=method, joint_names=nlp.robot.names, t=t, s=s_of_t(t), sd=sd_of_t(t), q=q_arr, qd=qd_arr,
+        method=method, joint_names=nlp.robot.names, t=t, s=s_rows, sd=sd_rows, q=q_arr, qd=qd_arr,
         qdd=np.array(qdd), tau=np.array(tau), weights=np.array(weights), info=info,
         states=states, h=h, colloc=col, path_parameter=s_of_t,
     )

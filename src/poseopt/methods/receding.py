@@ -49,10 +49,12 @@ class RecedingResult:
     at_rest: bool = False
     interrupted: bool = False  # Ctrl-C: the loop stopped after the last applied step
     failed: str = ""  # why the loop stopped early with nothing sane to apply (a non-finite solution)
+    path_end_time: float | None = None  # [s] when the path was done (None: never)
 
 
-def ik_guess(nlp: HorizonNLP, terms: IKTerms, x0: np.ndarray, references: np.ndarray, t0: float) -> np.ndarray:
-    """A cold initial guess: pseudo-inverse IK through the horizon's references, FD velocities."""
+def ik_states(nlp: HorizonNLP, terms: IKTerms, x0: np.ndarray, references: np.ndarray,
+              t0: float) -> tuple[np.ndarray, np.ndarray]:
+    """Pseudo-inverse IK through the horizon's references: q and FD qd at the (N, d) collocation points."""
     n, d, big_n = nlp.n, nlp.d, nlp.N
     times = np.concatenate([[t0], nlp.collocation_times(t0).ravel()])
     q = np.empty((len(times), n))
@@ -60,49 +62,91 @@ def ik_guess(nlp: HorizonNLP, terms: IKTerms, x0: np.ndarray, references: np.nda
     for i, target in enumerate(references.reshape(-1, 2), start=1):
         q[i], _, _ = converge_pose(terms, q[i - 1], target, 1.0, 1e-10, 30, False)
     qd = np.gradient(q, times, axis=0, edge_order=2) if len(times) > 2 else np.zeros_like(q)
-    qd[0] = x0[n:]
-    xs = np.concatenate([q[1:], qd[1:]], axis=1).reshape(big_n, d, 2 * n)
-    holding = -np.asarray(nlp.robot.gravity.map(len(q) - 1)(q[1:].T)).T.reshape(big_n, d, n)  # tau = -g at rest
+    return q[1:].reshape(big_n, d, n), qd[1:].reshape(big_n, d, n)
+
+
+def holding_torques(nlp: HorizonNLP, q: np.ndarray) -> np.ndarray:
+    """tau = -g(q) (at rest) at the (N, d) points q, as the NLP's torque values, within the limits."""
+    big_n, d, n = q.shape
+    holding = -np.asarray(nlp.robot.gravity.map(big_n * d)(q.reshape(-1, n).T)).T.reshape(big_n, d, n)
     us = holding[:, d - nlp.n_torques:, :]  # every collocation point, or the interval's end
-    return nlp.pack(xs, np.clip(us, -nlp.robot.max_effort, nlp.robot.max_effort))
+    return np.clip(us, -nlp.robot.max_effort, nlp.robot.max_effort)
 
 
-def run_receding(nlp: HorizonNLP, solver: IpoptSolver, path: ReferencePath, timing: RampedFeed, x0: np.ndarray,
+class FixedTiming:
+    """What the loop needs to know about a task whose timing law is fixed (method C).
+
+    Each step's parameters: the references p(s(t)) at the horizon's collocation points, the path
+    time left after the horizon; its bounds: rest from ``rest_after`` past the path's end on.
+    The path is done at T = the timing law's duration.
+    """
+
+    def __init__(self, nlp: HorizonNLP, path: ReferencePath, timing: RampedFeed) -> None:
+        self.nlp, self.path, self.timing = nlp, path, timing
+        settings = nlp.settings
+        self.max_steps = int(np.ceil(timing.duration / settings.h - 1e-9)) + int(
+            np.ceil(settings.settle_limit / settings.h - 1e-9))
+
+    def _references(self, t0: float) -> np.ndarray:
+        nlp = self.nlp
+        return self.path.position(self.timing.s(nlp.collocation_times(t0).ravel())).reshape(nlp.N, nlp.d, 2)
+
+    def step(self, x: np.ndarray, t0: float, u_prev: np.ndarray, plan: np.ndarray | None):
+        nlp, end = self.nlp, self.timing.duration
+        p = nlp.parameters(x, self._references(t0), end - (t0 + nlp.N * nlp.settings.h), u_prev)
+        lbx, ubx = nlp.bounds(t0, end + nlp.settings.rest_after)
+        return p, lbx, ubx
+
+    def cold_guess(self, terms: IKTerms, x: np.ndarray, t0: float) -> np.ndarray:
+        nlp = self.nlp
+        q, qd = ik_states(nlp, terms, x, self._references(t0), t0)
+        return nlp.pack(np.concatenate([q, qd], axis=2), holding_torques(nlp, q))
+
+    def path_done(self, x: np.ndarray, t: float) -> bool:
+        return t >= self.timing.duration - 1e-9
+
+    def rest_control(self, x: np.ndarray) -> np.ndarray:
+        """The control that holds the robot at rest: tau = -g(q)."""
+        return -np.asarray(self.nlp.robot.gravity(x[: self.nlp.n])).ravel()
+
+    def speeds(self, x: np.ndarray) -> np.ndarray:
+        """Everything that must be zero at rest: the joint velocities."""
+        return x[self.nlp.n: 2 * self.nlp.n]
+
+
+def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: FixedTiming, x0: np.ndarray,
                  label: str = "mppo") -> RecedingResult:
+    """The receding-horizon loop over any horizon NLP, solver and task (see the module doc)."""
     settings = nlp.settings
-    h, big_n, n = settings.h, nlp.N, nlp.n
+    h, big_n = settings.h, nlp.N
     terms = IKTerms(nlp.robot)
     result = RecedingResult()
-    end = timing.duration
-    steps_path = int(np.ceil(end / h - 1e-9))
-    max_steps = steps_path + int(np.ceil(settings.settle_limit / h - 1e-9))
     x = np.asarray(x0, float).copy()
-    tau_prev = -np.asarray(nlp.robot.gravity(x[:n])).ravel()  # at rest: holding torque
+    u_prev = task.rest_control(x)  # at rest: holding torque
     previous: Solution | None = None
     offset = 0  # intervals of `previous` already applied since it was solved
     energy = 0.0
-    bar = progress(range(max_steps), desc=f"{label}: steps", unit="step")
+    path_end: float | None = None  # when the path was done
+    bar = progress(range(task.max_steps), desc=f"{label}: steps", unit="step")
     with trap() as ctrl_c:
         for step in bar:
             if ctrl_c.requested:  # Ctrl-C while the last step was being applied
                 result.interrupted = True
                 break
             t0 = step * h
-            references = path.position(timing.s(nlp.collocation_times(t0).ravel())).reshape(big_n, nlp.d, 2)
-            p = nlp.parameters(x, references, end - (t0 + big_n * h), tau_prev)
-            lbx, ubx = nlp.bounds(t0, end + settings.rest_after)
+            plan = _shifted(nlp, previous.x, offset + 1) if previous is not None else None
+            p, lbx, ubx = task.step(x, t0, u_prev, plan)
             started = time.perf_counter()
             with ctrl_c.abortable():
                 if previous is not None:  # warm start: the last converged plan, shifted to the current step
                     shifts = offset + 1
-                    sol = solver.solve(_shifted(nlp, previous.x, shifts), p, lbx, ubx,
-                                       _shifted(nlp, previous.lam_x, shifts),
+                    sol = solver.solve(plan, p, lbx, ubx, _shifted(nlp, previous.lam_x, shifts),
                                        _shifted(nlp, previous.lam_g, shifts, per=nlp.constraints_per_interval))
                     if not sol.success and not ctrl_c.requested:  # retry once from a cold initial guess
                         result.retried += 1
-                        sol = solver.solve(ik_guess(nlp, terms, x, references, t0), p, lbx, ubx)
+                        sol = solver.solve(task.cold_guess(terms, x, t0), p, lbx, ubx)
                 else:
-                    sol = solver.solve(ik_guess(nlp, terms, x, references, t0), p, lbx, ubx)
+                    sol = solver.solve(task.cold_guess(terms, x, t0), p, lbx, ubx)
             if ctrl_c.requested:  # Ctrl-C: this step's solve was aborted; keep what was applied before it
                 result.interrupted = True
                 break
@@ -131,15 +175,19 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, path: ReferencePath, timi
             energy += e_step
             result.applied_energy.append(e_step)
             x = xs[k, -1].copy()
-            tau_prev = us[k, -1].copy()
+            u_prev = us[k, -1].copy()
             if hasattr(bar, "set_postfix"):
                 bar.set_postfix(step_ms=f"{1e3 * result.step_seconds[-1]:.0f}", E_J=f"{energy:.0f}", refresh=False)
-            if t0 + h >= end - 1e-9 and np.all(np.abs(x[n:]) < REST_SPEED):
+            if path_end is None and task.path_done(x, t0 + h):
+                path_end = t0 + h
+            if path_end is not None and np.all(np.abs(task.speeds(x)) < REST_SPEED):
                 result.at_rest = True
-                result.settle_time = max(0.0, t0 + h - end)
+                result.settle_time = max(0.0, t0 + h - path_end)
                 break
-        else:
-            result.settle_time = settings.settle_limit
+            if path_end is not None and t0 + h - path_end >= settings.settle_limit - 1e-9:
+                result.settle_time = t0 + h - path_end
+                break
+    result.path_end_time = path_end
     if hasattr(bar, "close"):
         bar.close()
     return result
@@ -151,7 +199,7 @@ def _interval_energy(nlp: HorizonNLP, states: np.ndarray, torques: np.ndarray) -
     total = 0.0
     for j in range(1, d + 1):
         tau = torques[j - 1] if nlp.n_torques == d else torques[0]
-        total += nlp.settings.h * nlp.colloc.B[j - 1] * float(nlp.drives.power(tau, states[j, n:])[0])
+        total += nlp.settings.h * nlp.colloc.B[j - 1] * float(nlp.drives.power(tau[:n], states[j, n:2 * n])[0])
     return total
 
 
@@ -162,4 +210,4 @@ def _shifted(nlp: HorizonNLP, values: np.ndarray, times: int, per: int | None = 
     return values
 
 
-__all__ = ["RecedingResult", "ik_guess", "run_receding"]
+__all__ = ["FixedTiming", "RecedingResult", "holding_torques", "ik_states", "run_receding"]

@@ -82,9 +82,17 @@ class ReferencePath:
 
     @cached_property
     def casadi(self) -> ca.Function:
-        """p(s) as a CasADi B-spline function (derivatives by CasADi), s in [0, L]."""
+        """p(s) as a CasADi B-spline function (derivatives by CasADi), s in [0, L].
+
+        Wrapped so that it is never inlined: CasADi's B-spline node has no SX form, and SX
+        expressions (the horizon NLP's) then call it as a function, with its derivatives.  s is
+        clamped to [0, L] as in :meth:`position` (the B-spline is zero outside its knots, and an
+        interior-point solver may step a hair past a bound it relaxes).
+        """
         coeffs = np.asarray(self.spline.c, float).reshape(-1).tolist()
-        return ca.Function.bspline("p", [list(self.spline.t)], coeffs, [int(self.spline.k)], 2)
+        spline = ca.Function.bspline("p_bspline", [list(self.spline.t)], coeffs, [int(self.spline.k)], 2)
+        s = ca.MX.sym("s")
+        return ca.Function("p", [s], [spline(ca.fmin(ca.fmax(s, 0.0), self.length))], {"never_inline": True})
 
 
 def _resample(by_chord: BSpline, u: np.ndarray, s_way: np.ndarray, parts: np.ndarray, k: int) -> BSpline:

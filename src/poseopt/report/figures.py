@@ -2,6 +2,9 @@
 
 Fig. 3: the robot at several instants along the path, one panel per method.
 Fig. 4: the joint states over time and the gravitational load w(q) = g'g (eq. 4.13).
+Fig. 6 / 9: TCP and flange paths of C / D (D with markers equidistant in time).
+Fig. 7: tracking error between the collocation points.  Fig. 8: joint states and E(t), B and C.
+Fig. 10: D's timing law against the reference.  Fig. 11 / 12: E(t) / its mechanical part, all methods.
 """
 from __future__ import annotations
 
@@ -12,7 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
-from matplotlib import colormaps
+from matplotlib import colormaps, rc_context
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
@@ -36,7 +39,9 @@ def save(fig: Figure, folder: Path, name: str) -> list[Path]:
         fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{name}.", suffix=f".{ext}")
         os.close(fd)
         try:
-            fig.savefig(tmp, format=ext, dpi=150, bbox_inches="tight")
+            with rc_context({"svg.hashsalt": "poseopt"}):  # fixed SVG ids and no date: same result, same file
+                fig.savefig(tmp, format=ext, dpi=150, bbox_inches="tight",
+                            metadata={"Date": None} if ext == "svg" else None)
             os.replace(tmp, target)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
@@ -128,8 +133,12 @@ def _dense(result: Result, per_interval: int = 10) -> tuple[np.ndarray, np.ndarr
     return t, q, s
 
 
-def fig6_paths(result: Result, zoom: float = 0.12) -> Figure:
-    """TCP and flange paths (paper Fig. 6/9): the arm rounds corners, the hexapod follows them."""
+def fig6_paths(result: Result, zoom: float = 0.12, marker_every: float | None = None) -> Figure:
+    """TCP and flange paths (paper Fig. 6/9): the arm rounds corners, the hexapod follows them.
+
+    ``marker_every`` [s]: markers on the TCP path equidistant in time (Fig. 9: close markers are
+    a slow feed).
+    """
     fig = Figure(figsize=(9.0, 4.2), layout="constrained")
     ax_all, ax_zoom = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.6, 1.0]})
     _, q, _ = _dense(result)
@@ -142,6 +151,11 @@ def fig6_paths(result: Result, zoom: float = 0.12) -> Figure:
         ax.plot(ref[:, 0], ref[:, 1], color="0.6", lw=2.5, label="reference path")
         ax.plot(flange[:, 0], flange[:, 1], color="tab:orange", lw=1.0, label="flange (arm)")
         ax.plot(tcp[:, 0], tcp[:, 1], color="tab:blue", lw=0.8, ls="--", label="TCP (hexapod)")
+        if marker_every:
+            t_marks = np.arange(0.0, result.trajectory.t[-1], marker_every)
+            marks = result.robot.tcp(result.trajectory.sample(t_marks)[0])
+            ax.plot(marks[:, 0], marks[:, 1], "o", color="tab:red", ms=2.0,
+                    label=f"TCP every {marker_every:g} s")
         ax.set_aspect("equal")
         ax.set_xlabel("x [m]")
     ax_all.set_ylabel("y [m]")
@@ -204,14 +218,70 @@ def fig8_states_energy(results: Sequence[Result]) -> Figure:
     return fig
 
 
+def fig10_timing_law(results: Sequence[Result]) -> Figure:
+    """The timing law s(t) and the feed ds/dt of each result against the reference (paper Fig. 10)."""
+    fig = Figure(figsize=(7.0, 5.0), layout="constrained")
+    ax_s, ax_v = fig.subplots(2, 1, sharex=True)
+    timing = results[0].scenario.timing
+    t_ref = np.linspace(0.0, timing.duration, 2000)
+    s_ref, sd_ref, _ = timing.evaluate(t_ref)
+    ax_s.plot(t_ref, s_ref, color="0.5", lw=2.0, label=f"reference s_ref(t), {timing.duration:g} s")
+    ax_v.plot(t_ref, sd_ref, color="0.5", lw=2.0)
+    for result in results:
+        tr = result.trajectory
+        k = _thin(len(tr.t))
+        end = tr.info.get("path_end_s")
+        label = LABELS.get(result.method, result.method) + (f", path done at {end:.2f} s" if end else "")
+        ax_s.plot(tr.t[k], tr.s[k], color=COLORS.get(result.method), lw=1.2, label=label)
+        ax_v.plot(tr.t[k], tr.sd[k], color=COLORS.get(result.method), lw=1.0)
+        if "feed_limits_m_s" in tr.info:
+            ax_v.axhline(tr.info["feed_limits_m_s"][1], color=COLORS.get(result.method), ls=":", lw=0.8)
+    ax_s.set_ylabel("s [m]")
+    ax_v.set_ylabel("feed ds/dt [m/s]")
+    ax_v.set_xlabel("t [s]")
+    for ax in (ax_s, ax_v):
+        ax.grid(alpha=0.3)
+    ax_s.legend(fontsize=8)
+    ax_s.set_title("Timing law: optimised against the reference", fontsize=9)
+    return fig
+
+
+def fig11_energy(results: Sequence[Result], part: str = "P_w") -> Figure:
+    """E(t) of every method (paper Fig. 11); ``part="P_mech"``: its mechanical part only (Fig. 12)."""
+    fig = Figure(figsize=(7.0, 3.6), layout="constrained")
+    ax = fig.subplots()
+    for result in results:
+        tr = result.trajectory
+        k = _thin(len(tr.t))
+        energy = result.evaluation.cumulative_energy(tr.quadrature_weights(), part)
+        ax.plot(tr.t[k], energy[k], color=COLORS.get(result.method), lw=1.2,
+                label=f"{LABELS.get(result.method, result.method)}: {energy[-1]:.0f} J")
+    what = "E(t) = integral of P_w" if part == "P_w" else "mechanical part, integral of P_mech = tau' qd"
+    ax.set_title(f"Energy {what}", fontsize=9)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("[J]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
 def write_figures(results: Sequence[Result], folder: Path) -> list[Path]:
-    """Every figure the given results allow: Fig. 3/4 (IK methods), Fig. 6/7 (MPPO), Fig. 8 (B and C)."""
+    """Every figure the given results allow: Fig. 3/4 (IK methods), Fig. 6/7 (MPPO), Fig. 8 (B and C),
+    Fig. 9/10 (sMPPO), Fig. 11/12 (more than one method)."""
     written = write_ik_figures(results, folder)
+    scaled = [r for r in results if r.method == "smppo"]
+    if scaled:
+        written += save(fig6_paths(scaled[0], marker_every=0.25), folder, "fig9_paths_smppo")
+        written += save(fig10_timing_law(scaled), folder, "fig10_timing_law")
+    if len(results) > 1 or scaled:
+        written += save(fig11_energy(results), folder, "fig11_energy")
+        written += save(fig11_energy(results, "P_mech"), folder, "fig12_energy_mech")
     mppo = [r for r in results if r.method.startswith("mppo")]
     full = [r for r in mppo if r.method == "mppo"] or mppo
     if full:
         written += save(fig6_paths(full[0]), folder, "fig6_paths")
-        written += save(fig7_errors(mppo), folder, "fig7_errors")
+    if mppo or scaled:
+        written += save(fig7_errors(mppo + scaled), folder, "fig7_errors")
     b_and_c = [r for r in results if r.method in ("energy-ik", "mppo")] or mppo
     if mppo and b_and_c:
         written += save(fig8_states_energy(b_and_c), folder, "fig8_states_energy")

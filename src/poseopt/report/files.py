@@ -83,18 +83,23 @@ def read_result(folder: str | Path, scenario: Scenario, method: str) -> Result |
     t, s = data[:, 0], data[:, 1]
     q, qd, qdd, tau = (data[:, 2 + i * n: 2 + (i + 1) * n] for i in range(4))
     info = {k: v for k, v in summary.items() if k not in SUMMARY_KEYS}
-    sd = scenario.timing.evaluate(t)[1]  # the methods so far follow the scenario's timing law
+    optimised = summary.get("timing_law") == "optimised"  # sMPPO: s is a collocated state
     if "degree" in summary:  # a collocation result: t_0, then d rows an interval
         colloc, h = Collocation(int(summary["degree"])), float(summary["h_s"])
         d = colloc.degree
         k_count = (len(t) - 1) // d
-        x = np.concatenate([q, qd], axis=1)
+        x = np.concatenate([q, qd] + ([s[:, None]] if optimised else []), axis=1)
         states = np.array([x[k * d: k * d + d + 1] for k in range(k_count)])
         weights = np.concatenate([[0.0], np.tile(h * colloc.B, k_count)])
+        if optimised:  # sd from the s polynomials, as the method itself reports it
+            sd = colloc.rates(states[:, :, -1], h)
+        else:
+            sd = scenario.timing.evaluate(t)[1]
         trajectory: Trajectory = CollocationTrajectory(
             method, robot.names, t, s, sd, q, qd, qdd, tau, weights=weights, info=info,
-            states=states, h=h, colloc=colloc, path_parameter=scenario.timing.s)
+            states=states, h=h, colloc=colloc, path_parameter=None if optimised else scenario.timing.s)
     else:
+        sd = scenario.timing.evaluate(t)[1]
         trajectory = Trajectory(method, robot.names, t, s, sd, q, qd, qdd, tau, info=info)
     drives = scenario.drives_for(robot)
     return Result(method, scenario, robot, drives, trajectory, evaluate(trajectory, robot, drives, scenario.path))

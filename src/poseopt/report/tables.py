@@ -1,23 +1,43 @@
-"""The comparison table printed by ``poseopt compare``."""
+"""The comparison table printed by ``poseopt compare``, beside the paper's own figures."""
 from __future__ import annotations
 
 from typing import Any
 
+# The paper's results (Sect. 7, Fig. 11): share of A's energy and duration; C "circa 0.37 kJ" of 4.6.
+PAPER = {
+    "ik": {"share": "100 %", "energy": "4.6 kJ", "duration": "45"},
+    "energy-ik": {"share": "13.5 %", "energy": "0.62 kJ", "duration": "45"},
+    "mppo": {"share": "~8 %", "energy": "0.37 kJ", "duration": "45"},
+    "smppo": {"share": "4.78 %", "energy": "0.22 kJ", "duration": "25.1"},
+}
 
-def comparison_table(summaries: dict[str, dict[str, Any]], reference: str = "ik") -> str:
-    """Energy, share of the reference method (A), duration, errors and solve time, one row a method."""
+COLUMNS = ("method", "energy J", "loss J", "mech J", "E-dV J", "no-regen J", "of A", "paper", "duration s",
+           "paper s", "RMSE m", "max err m", "solve s", "step ms")
+
+
+def comparison_rows(summaries: dict[str, dict[str, Any]], reference: str = "ik") -> list[tuple[str, ...]]:
+    """One row of strings a method: energy and its parts, share of A (and the paper's), duration,
+    errors, total solve time and median step time (receding-horizon methods)."""
     e_ref = summaries[reference]["energy_J"] if reference in summaries else None
-    head = ("method", "energy J", "loss J", "mech J", "E-dV J", "no-regen J", "of A", "duration s",
-            "RMSE m", "max err m", "solve s")
-    rows = [head]
+    rows = []
     for name, s in summaries.items():
-        share = f"{100 * s['energy_J'] / e_ref:.1f} %" if e_ref else "-"
+        paper = PAPER.get(name, {})
+        step = s.get("step_ms", {}).get("median")
         rows.append((
             name, f"{s['energy_J']:.1f}", f"{s['energy_loss_J']:.1f}", f"{s['energy_mech_J']:.1f}",
-            f"{s['energy_J'] - s['energy_potential_change_J']:.1f}", f"{s['energy_no_regen_J']:.1f}", share,
-            f"{s['duration_s']:.2f}", f"{s['rmse_m']:.2e}", f"{s['max_error_dense_m']:.2e}", f"{s['solve_time_s']:.2f}",
+            f"{s['energy_J'] - s['energy_potential_change_J']:.1f}", f"{s['energy_no_regen_J']:.1f}",
+            f"{100 * s['energy_J'] / e_ref:.1f} %" if e_ref else "-", paper.get("share", "-"),
+            f"{s['duration_s']:.2f}", paper.get("duration", "-"),
+            f"{s['rmse_m']:.2e}", f"{s['max_error_dense_m']:.2e}", f"{s['solve_time_s']:.1f}",
+            f"{step:.0f}" if step is not None else "-",
         ))
-    widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
+    return rows
+
+
+def comparison_table(summaries: dict[str, dict[str, Any]], reference: str = "ik") -> str:
+    """The rows of :func:`comparison_rows` as aligned text."""
+    rows = [COLUMNS, *comparison_rows(summaries, reference)]
+    widths = [max(len(r[i]) for r in rows) for i in range(len(COLUMNS))]
     lines = ["  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths))) for r in rows]
     lines.insert(1, "  ".join("-" * w for w in widths))
     return "\n".join(lines)

@@ -1,0 +1,122 @@
+"""Method D, sMPPO: MPPO with the timing law optimised too (paper Sect. 6, eq. 6.1-6.10).
+
+The horizon NLP is MPPO's (:func:`~poseopt.methods.mppo.build_horizon_nlp` with the path): the
+path parameter s and the feed sd are collocated states, the path acceleration sdd one more
+control, the servo constraint is p(s(t)) = h(q(t)) at the same points as in C's formulations,
+0 <= feed_min <= sd <= feed_max, and the cost is the drive energy minus lambda * sd^2 (eq. 6.10
+prints s(t)^2, which would reward being far along the path rather than moving: with s^2 the same
+reward is earned by standing still at the end of the path as by moving).
+
+What the horizon's end is worth (:class:`ScaledTiming`): a 1.6 s horizon sees nothing of the task
+after it, so with a small lambda the cheapest plan is to stand still -- holding costs the same
+wherever the robot stands, and the horizon never sees that the task then never ends.  The
+terminal cost therefore values the path left after the horizon: each metre of it costs at least
+the holding power for the time it takes at the highest feed, P_hold(q) / feed_max [J/m] (or the
+scenario's ``progress_weight``).  Once the plan reaches the path's end, the terminal credit and
+hold time end as in C, and the end of that horizon becomes a fixed terminal time: from it on,
+s = L and every joint at rest at the interval boundaries (a plan that meets it still meets it
+shifted; rest bounds at an arrival time predicted anew at each step were seen to stop the robot
+short of the end, and rest required only at the receding horizon's end let the nullspace motion
+go on for ever).
+The duration is a result: the run ends when the path is done and the robot at rest.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from poseopt.methods.ik import IKTerms
+from poseopt.methods.mppo import HorizonNLP, assemble, build_horizon_nlp, receding
+from poseopt.methods.receding import holding_torques, ik_states
+from poseopt.model import DriveModel, Robot
+from poseopt.path import ReferencePath
+from poseopt.scenario import SMPPOSettings
+from poseopt.trajectory import CollocationTrajectory
+
+END_TOL = 1e-6  # [m] s within this of L counts as the path's end
+
+
+class ScaledTiming:
+    """What the receding-horizon loop needs to know about a task whose timing law is optimised."""
+
+    def __init__(self, nlp: HorizonNLP, path: ReferencePath, settings: SMPPOSettings) -> None:
+        self.nlp, self.path, self.settings = nlp, path, settings
+        self.max_steps = int(np.ceil(settings.max_duration / settings.h - 1e-9))
+        self.i_s = 2 * nlp.n  # index of s in the state; sd follows it
+        self.rest_from: float | None = None  # [s] the end and rest are required from this time on
+
+    def holding_power(self, q: np.ndarray) -> float:
+        """P_w at rest in pose q: the drives' losses under the holding torque -g(q) [W]."""
+        robot, drives = self.nlp.robot, self.nlp.drives
+        tau = -np.asarray(robot.gravity(q)).ravel()
+        return float(drives.power(tau, np.zeros(robot.n))[0])
+
+    def step(self, x: np.ndarray, t0: float, u_prev: np.ndarray, plan: np.ndarray | None):
+        nlp, settings, length = self.nlp, self.settings, self.path.length
+        s_end = nlp.unpack(plan)[0][-1, -1, self.i_s] if plan is not None else x[self.i_s]
+        arrives = max(s_end, x[self.i_s]) >= length - END_TOL  # the horizon sees the path's end
+        remaining = -1.0 if arrives else (length - s_end) / settings.feed_max  # path time left, at least
+        progress = settings.progress_weight
+        if progress is None:
+            progress = self.holding_power(x[: nlp.n]) / settings.feed_max
+        p = nlp.parameters(x, None, remaining, u_prev, progress)
+        if arrives and self.rest_from is None:  # from now on: at the end and at rest by this time
+            self.rest_from = t0 + nlp.N * settings.h
+        rest_from = np.inf if self.rest_from is None else self.rest_from
+        lbx, ubx = nlp.bounds(t0, rest_from)
+        if self.rest_from is not None:
+            lbx, ubx = self._at_the_end(lbx, t0), self._at_the_end(ubx, t0)
+        return p, lbx, ubx
+
+    def _at_the_end(self, bound: np.ndarray, t0: float) -> np.ndarray:
+        """s = L at the interval boundaries from ``rest_from`` on (``bounds`` sets qd = sd = 0 there)."""
+        nlp = self.nlp
+        xs, us = nlp.unpack(bound)
+        at_end = nlp.collocation_times(t0)[:, -1] >= self.rest_from - 1e-12
+        xs[at_end, -1, self.i_s] = self.path.length
+        return nlp.pack(xs, us)
+
+    def cold_guess(self, terms: IKTerms, x: np.ndarray, t0: float) -> np.ndarray:
+        """IK along the path at a constant feed from the current s (half the highest feed from rest)."""
+        nlp, settings, length = self.nlp, self.settings, self.path.length
+        feed = float(np.clip(x[self.i_s + 1], 0.5 * settings.feed_max, settings.feed_max))
+        times = nlp.collocation_times(t0)
+        s = np.minimum(length, x[self.i_s] + feed * (times - t0))
+        sd = np.where(s < length, feed, 0.0)
+        q, qd = ik_states(nlp, terms, x, self.path.position(s.ravel()).reshape(nlp.N, nlp.d, 2), t0)
+        xs = np.concatenate([q, qd, s[:, :, None], sd[:, :, None]], axis=2)
+        tau = holding_torques(nlp, q)
+        return nlp.pack(xs, np.concatenate([tau, np.zeros(tau.shape[:2] + (1,))], axis=2))
+
+    def path_done(self, x: np.ndarray, t: float) -> bool:
+        return bool(x[self.i_s] >= self.path.length - END_TOL)
+
+    def rest_control(self, x: np.ndarray) -> np.ndarray:
+        return np.append(-np.asarray(self.nlp.robot.gravity(x[: self.nlp.n])).ravel(), 0.0)
+
+    def speeds(self, x: np.ndarray) -> np.ndarray:
+        """Everything that must be zero at rest: the joint velocities and the feed."""
+        return np.append(x[self.nlp.n: 2 * self.nlp.n], x[self.i_s + 1])
+
+
+def smppo(robot: Robot, drives: DriveModel, path: ReferencePath, q0: np.ndarray, settings: SMPPOSettings,
+          method: str = "smppo") -> CollocationTrajectory:
+    """Method D: receding-horizon sMPPO; the duration is part of the result."""
+    started = time.perf_counter()
+    nlp = build_horizon_nlp(robot, drives, settings, path)
+    x0 = np.concatenate([q0, np.zeros(robot.n), [0.0, 0.0]])
+    task = ScaledTiming(nlp, path, settings)
+    run = receding(nlp, task, x0, method)
+    trajectory = assemble(nlp, run, None, None, method, time.perf_counter() - started)
+    trajectory.info.update({
+        "timing_law": "optimised",
+        "feed_weight": settings.feed_weight,
+        "feed_limits_m_s": [settings.feed_min, settings.feed_max],
+        "progress_weight": settings.progress_weight if settings.progress_weight is not None else "holding",
+        "feed_max_reached_m_s": float(trajectory.sd.max()),
+    })
+    return trajectory
+
+
+__all__ = ["ScaledTiming", "smppo"]

@@ -1,0 +1,95 @@
+"""One self-contained HTML report of a comparison: the table, every figure, the scenario, versions."""
+from __future__ import annotations
+
+import base64
+import html
+import json
+import platform
+from collections.abc import Sequence
+from importlib import metadata
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from poseopt import __version__
+from poseopt.report.files import write_atomic
+from poseopt.report.tables import COLUMNS, comparison_rows
+
+if TYPE_CHECKING:
+    from poseopt.api import Result
+
+FIGURES = {  # file stem -> caption, in the paper's order
+    "fig3_poses": "Fig. 3: the robot at several instants, A and B (3-joint robot)",
+    "fig4_states": "Fig. 4: joint states and gravitational load w(q), A and B",
+    "fig6_paths": "Fig. 6: TCP and flange paths of C: the arm rounds the corners, the hexapod follows them",
+    "fig7_errors": "Fig. 7: tracking error between the collocation points",
+    "fig8_states_energy": "Fig. 8: joint states and cumulative energy E(t), B and C",
+    "fig9_paths_smppo": "Fig. 9: TCP and flange paths of D, markers equidistant in time",
+    "fig10_timing_law": "Fig. 10: D's timing law s(t) and feed against the reference",
+    "fig11_energy": "Fig. 11: energy E(t) of every method",
+    "fig12_energy_mech": "Fig. 12: the mechanical part of the energy only",
+}
+PACKAGES = ("casadi", "numpy", "scipy", "matplotlib", "tqdm")
+
+
+def versions() -> dict[str, str]:
+    out = {"poseopt": __version__, "python": platform.python_version(), "platform": platform.platform()}
+    for name in PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:  # pragma: no cover
+            out[name] = "not installed"
+    return out
+
+
+def write_html_report(results: Sequence[Result], summaries: dict[str, dict[str, Any]], folder: Path,
+                      notes: Sequence[str] = ()) -> Path:
+    """``report.html`` in ``folder``: the figures found there embedded as PNG, no external file."""
+    scenario = results[0].scenario
+    esc = html.escape
+    head = "".join(f"<th>{esc(c)}</th>" for c in COLUMNS)
+    body = "".join("<tr>" + "".join(f"<td>{esc(c)}</td>" for c in row) + "</tr>"
+                   for row in comparison_rows(summaries))
+    figures = []
+    for stem, caption in FIGURES.items():
+        png = folder / f"{stem}.png"
+        if png.exists():
+            data = base64.b64encode(png.read_bytes()).decode()
+            figures.append(f'<figure><img alt="{esc(stem)}" src="data:image/png;base64,{data}">'
+                           f"<figcaption>{esc(caption)}</figcaption></figure>")
+    status = "".join(
+        f"<li><b>{esc(m)}</b>: status {esc(str(s.get('status', '-')))}, solver {esc(json.dumps(s.get('solver_status', {})))}"
+        + (f", fallback at {len(s['fallback_steps'])} steps" if s.get("fallback_steps") else "") + "</li>"
+        for m, s in summaries.items())
+    info = "".join(f"<tr><td>{esc(k)}</td><td>{esc(v)}</td></tr>" for k, v in versions().items())
+    text = f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>poseopt: {esc(scenario.name)}</title>
+<style>
+body {{ font-family: sans-serif; max-width: 1100px; margin: 2em auto; color: #222; }}
+table {{ border-collapse: collapse; font-size: 0.85em; }}
+td, th {{ border: 1px solid #bbb; padding: 0.2em 0.5em; text-align: right; }}
+td:first-child, th:first-child {{ text-align: left; }}
+figure {{ margin: 1.5em 0; }} img {{ max-width: 100%; }}
+figcaption {{ font-size: 0.9em; color: #555; }}
+pre {{ background: #f5f5f5; padding: 0.8em; overflow-x: auto; font-size: 0.8em; }}
+</style></head><body>
+<h1>poseopt comparison: scenario {esc(scenario.name)}</h1>
+<p>{esc(scenario.description)} (source {esc(scenario.source)}, digest {esc(scenario.digest)}).</p>
+<h2>Energy and accuracy</h2>
+<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>
+<p>E = integral of P_w with regeneration (the quadrature of the applied torques for the collocation
+methods); E-dV takes out the change of potential energy between the start and end poses; no-regen
+clips each drive's power at zero. "paper" is the paper's own share of A's energy and duration
+(Sect. 7) for comparison, not a target.</p>
+<ul>{status}</ul>
+{"".join(f"<p>{esc(n)}</p>" for n in notes)}
+<h2>Figures</h2>
+{"".join(figures)}
+<h2>Scenario (merged)</h2>
+<pre>{esc(json.dumps(scenario.data, indent=2, sort_keys=True, default=str))}</pre>
+<h2>Versions</h2>
+<table>{info}</table>
+</body></html>
+"""
+    target = folder / "report.html"
+    write_atomic(target, text)
+    return target

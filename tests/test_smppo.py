@@ -1,0 +1,107 @@
+"""Method D, sMPPO, on the short path: faster than the reference timing law, feed within its
+bounds, on the path at every collocation point, at rest at the end, and lambda doing what it says."""
+from __future__ import annotations
+
+import dataclasses
+import importlib
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import poseopt
+from poseopt.cli import main
+from poseopt.feasibility import start_pose
+
+smppo_module = importlib.import_module("poseopt.methods.smppo")
+mppo_module = importlib.import_module("poseopt.methods.mppo")
+
+
+@pytest.fixture(scope="module")
+def short(tmp_path_factory):
+    from conftest import write_short_scenario
+
+    return poseopt.load_scenario(write_short_scenario(tmp_path_factory.mktemp("smppo")))
+
+
+@pytest.fixture(scope="module")
+def scaled(short):
+    return poseopt.run(short, "smppo")
+
+
+def _run(short, **changes):
+    settings = dataclasses.replace(short.smppo, **changes)
+    robot = short.robot
+    return smppo_module.smppo(robot, short.drives_for(robot), short.path, start_pose(short, robot), settings)
+
+
+def test_smppo_settings_start_from_mppo(short):
+    assert short.smppo.horizon == short.mppo.horizon == 8 and short.smppo.h == short.mppo.h == 0.05
+    assert (short.smppo.feed_min, short.smppo.feed_max) == (0.0, 0.4)
+
+
+def test_finishes_faster_than_the_reference_timing_law_and_at_rest(scaled, short):
+    s = scaled.summary()
+    assert s["status"] == "ok" and set(s["solver_status"]) == {"Solve_Succeeded"}
+    assert s["path_end_s"] is not None and s["path_end_s"] < short.timing.duration
+    assert s["duration_s"] < short.timing.duration
+    assert s["at_rest"] and np.all(np.abs(scaled.trajectory.qd[-1]) < 1e-6)
+    assert scaled.trajectory.s[-1] == pytest.approx(short.path.length, abs=1e-9)
+
+
+def test_feed_stays_within_its_bounds(scaled, short):
+    sd = scaled.trajectory.sd
+    assert sd.min() >= short.smppo.feed_min - 1e-9 and sd.max() <= short.smppo.feed_max + 1e-9
+    assert np.all(np.diff(scaled.trajectory.s) >= -1e-9)  # never backwards along the path
+
+
+def test_servo_constraint_holds_at_every_collocation_point(scaled):
+    assert scaled.evaluation.max_error_m < 1e-8  # the rows are t_0 and every collocation point
+    assert scaled.summary()["limit_violations"] == {}
+
+
+def test_energy_is_the_quadrature_of_the_applied_power(scaled):
+    tr, ev = scaled.trajectory, scaled.evaluation
+    power = scaled.drives.evaluate(tr.tau, tr.qd)["P_w"]
+    assert ev.energy_J == pytest.approx(float(tr.weights @ power), rel=1e-12)
+    assert ev.energy_J == pytest.approx(ev.energy_loss_J + ev.energy_mech_J, rel=1e-9)
+
+
+def test_cost_rewards_the_feed_not_the_position(short):
+    """Eq. (6.10) as poseopt implements it: df/dsd_j = -2 lambda h b_j sd_j; f does not depend on
+    s inside the horizon (only the terminal progress term sees s_N)."""
+    settings = dataclasses.replace(short.smppo, horizon=2, torque_smoothing=0.0, terminal_cost="none",
+                                   feed_weight=300.0)
+    nlp = mppo_module.build_horizon_nlp(short.robot, short.drives, settings, short.path)
+    grad = ca.Function("grad", [nlp.x, nlp.p], [ca.gradient(nlp.f, nlp.x)])
+    rng = np.random.default_rng(1)
+    x, p = rng.uniform(0.1, 0.3, nlp.x.numel()), rng.uniform(0.1, 0.3, nlp.p.numel())
+    p[-1] = 0.0  # no progress weight
+    g = nlp.unpack(np.asarray(grad(x, p)).ravel() / mppo_module.COST_SCALE)[0]  # gradient blocks, state part
+    xs = nlp.unpack(x)[0]
+    i_s = 2 * short.robot.n
+    assert np.allclose(g[:, :, i_s], 0.0, atol=1e-12)
+    b = nlp.colloc.B
+    expected = -2 * settings.feed_weight * settings.h * b[None, :] * xs[:, :, i_s + 1]
+    assert np.allclose(g[:, :, i_s + 1], expected, rtol=1e-9)
+
+
+def test_larger_feed_weight_gives_shorter_duration(short):
+    slow = _run(short, feed_weight=0.0, progress_weight=20.0)
+    fast = _run(short, feed_weight=2000.0, progress_weight=20.0)
+    assert slow.info["path_end_s"] is not None and fast.info["path_end_s"] is not None
+    assert fast.info["path_end_s"] < 0.8 * slow.info["path_end_s"]
+
+
+def test_without_a_reward_for_progress_the_robot_stops_and_it_is_said(short, tmp_path, capsys):
+    """The trap of the paper's cost with a short horizon: nothing rewards finishing the path."""
+    f = tmp_path / "lazy.toml"
+    f.write_text(f'base = "{short.source}"\n[methods.smppo]\nfeed_weight = 0.0\nprogress_weight = 0.0\n'
+                 "max_duration = 2.0\n")
+    out = tmp_path / "d"
+    assert main(["run", str(f), "--method", "smppo", "--out", str(out)]) == 0
+    assert "the path was not done within the run" in capsys.readouterr().err
+    import json
+
+    s = json.loads((out / "summary.json").read_text())
+    assert s["path_end_s"] is None and s["status"] == "degraded"
