@@ -179,6 +179,42 @@ def test_failed_step_is_retried_then_falls_back_and_is_counted(short):
     assert run.at_rest
 
 
+class _RestTooSoon(IpoptSolver):
+    """IPOPT, except that every solve reports infeasible while rest is required before ``until``."""
+
+    def __init__(self, nlp, task, until):
+        super().__init__(nlp)
+        self.task, self.until = task, until
+
+    def solve(self, *args, **kwargs):
+        sol = super().solve(*args, **kwargs)
+        rest_in_horizon = self.task.rest_from <= self.task.current + self.nlp.N * self.nlp.settings.h
+        if rest_in_horizon and self.task.rest_from < self.until:
+            return dataclasses.replace(sol, status="Infeasible_Problem_Detected", success=False)
+        return sol
+
+
+class _TrackedTiming(FixedTiming):
+    def step(self, x, t0, u_prev, plan):
+        self.current = t0
+        return super().step(x, t0, u_prev, plan)
+
+
+def test_rest_at_the_end_is_required_later_where_it_is_infeasible(short):
+    """'Stop it by T where the limits allow, otherwise let it settle': the loop moves the rest
+    requirement later (a quarter horizon at a time) instead of falling back, and says so."""
+    robot = short.robot
+    nlp = build_horizon_nlp(robot, short.drives_for(robot), short.mppo)
+    task = _TrackedTiming(nlp, short.path, short.timing)
+    end = short.timing.duration
+    run = run_receding(nlp, _RestTooSoon(nlp, task, until=end + 0.25), task, np.concatenate(
+        [start_pose(short, robot), np.zeros(robot.n)]))
+    quarter = 0.25 * nlp.N * short.mppo.h
+    assert run.rest_relaxed == int(np.ceil(0.25 / quarter)) and task.rest_from == pytest.approx(end + 0.3)
+    assert run.fallback_steps == [] and run.at_rest and run.settle_time >= 0.25
+    assert task.relax(0.0) is False  # rest beyond that horizon: nothing to relax
+
+
 def test_offline_optimum_is_no_worse_than_the_receding_horizon(short, capsys, tmp_path):
     """--horizon full: the whole task as one NLP from the MPC solution; same constraints, so its
     energy cannot be higher than the receding horizon's (up to the tiny smoothing term)."""

@@ -395,6 +395,7 @@ def assemble(nlp: HorizonNLP, run, s_of_t, sd_of_t, method: str, solve_time: flo
         "ipopt_iterations": {"median": float(np.median(run.iterations)), "max": int(max(run.iterations))},
         "solver_status": dict(run.status),
         "retried_steps": run.retried,
+        "rest_relaxed": run.rest_relaxed,  # times rest after the path was required later to stay feasible
         "fallback_steps": run.fallback_steps,
         "unconverged_steps": run.unconverged_steps,
         "at_rest": run.at_rest,

@@ -4,7 +4,9 @@ Each step: build the parameters for the horizon starting at the current time (th
 state x0, the references p(s(t)) at the collocation points, the remaining path time), solve
 warm-started from the previous solution shifted by one interval (primal and dual), apply the
 first interval, and shift.  A failed step is retried once from a cold initial guess (the
-pseudo-inverse IK along the horizon, with a larger iteration budget); if that fails too, the
+pseudo-inverse IK along the horizon, with a larger iteration budget), and where the rest
+required after the path's end is what makes it fail, with rest required later (the task's
+``relax``: "stop it by T where the limits allow, otherwise let it settle"); if that fails too, the
 previous solution's next interval is applied and the step flagged.  Where no converged plan is
 left to fall back on, the best solution found is applied and the step flagged as unconverged.
 The run ends when the path is done and every joint is at rest, or ``settle_limit`` seconds after
@@ -50,6 +52,7 @@ class RecedingResult:
     interrupted: bool = False  # Ctrl-C: the loop stopped after the last applied step
     failed: str = ""  # why the loop stopped early with nothing sane to apply (a non-finite solution)
     path_end_time: float | None = None  # [s] when the path was done (None: never)
+    rest_relaxed: int = 0  # times the rest requirement was moved later because a step was infeasible
 
 
 def ik_states(nlp: HorizonNLP, terms: IKTerms, x0: np.ndarray, references: np.ndarray,
@@ -86,6 +89,18 @@ class FixedTiming:
         settings = nlp.settings
         self.max_steps = int(np.ceil(timing.duration / settings.h - 1e-9)) + int(
             np.ceil(settings.settle_limit / settings.h - 1e-9))
+        self.rest_from = timing.duration + settings.rest_after  # [s] rest required from then on
+
+    def relax(self, t0: float) -> bool:
+        """Where rest by ``rest_from`` makes a step infeasible, require it later ("let it settle"),
+        by a quarter horizon at a time, up to ``settle_limit`` after the path's end."""
+        settings = self.nlp.settings
+        horizon_end = t0 + self.nlp.N * settings.h
+        latest = self.timing.duration + settings.settle_limit
+        if self.rest_from > horizon_end or self.rest_from >= latest or settings.formulation == "paper":
+            return False  # rest is not what this step is asked for
+        self.rest_from = min(latest, self.rest_from + max(settings.h, 0.25 * self.nlp.N * settings.h))
+        return True
 
     def _references(self, t0: float) -> np.ndarray:
         nlp = self.nlp
@@ -94,7 +109,7 @@ class FixedTiming:
     def step(self, x: np.ndarray, t0: float, u_prev: np.ndarray, plan: np.ndarray | None):
         nlp, end = self.nlp, self.timing.duration
         p = nlp.parameters(x, self._references(t0), end - (t0 + nlp.N * nlp.settings.h), u_prev)
-        lbx, ubx = nlp.bounds(t0, end + nlp.settings.rest_after)
+        lbx, ubx = nlp.bounds(t0, self.rest_from)
         return p, lbx, ubx
 
     def cold_guess(self, terms: IKTerms, x: np.ndarray, t0: float) -> np.ndarray:
@@ -147,6 +162,10 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: FixedTiming, x0: np
                         sol = solver.solve(task.cold_guess(terms, x, t0), p, lbx, ubx)
                 else:
                     sol = solver.solve(task.cold_guess(terms, x, t0), p, lbx, ubx)
+                while not sol.success and not ctrl_c.requested and task.relax(t0):  # rest later, if that helps
+                    result.rest_relaxed += 1
+                    p, lbx, ubx = task.step(x, t0, u_prev, plan)
+                    sol = solver.solve(plan if plan is not None else task.cold_guess(terms, x, t0), p, lbx, ubx)
             if ctrl_c.requested:  # Ctrl-C: this step's solve was aborted; keep what was applied before it
                 result.interrupted = True
                 break

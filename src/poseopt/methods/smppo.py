@@ -69,6 +69,16 @@ class ScaledTiming:
             lbx, ubx = self._at_the_end(lbx, t0), self._at_the_end(ubx, t0)
         return p, lbx, ubx
 
+    def relax(self, t0: float) -> bool:
+        """Where the fixed terminal time makes a step infeasible, move it later by a quarter horizon."""
+        settings = self.settings
+        if self.rest_from is None or self.rest_from > t0 + self.nlp.N * settings.h:
+            return False
+        if self.rest_from >= settings.max_duration:
+            return False
+        self.rest_from = min(settings.max_duration, self.rest_from + max(settings.h, 0.25 * self.nlp.N * settings.h))
+        return True
+
     def _at_the_end(self, bound: np.ndarray, t0: float) -> np.ndarray:
         """s = L at the interval boundaries from ``rest_from`` on (``bounds`` sets qd = sd = 0 there)."""
         nlp = self.nlp
