@@ -62,7 +62,9 @@ def _warn_limits(method: str, summary: dict) -> None:
     if summary.get("at_rest") is False:
         warn(f"not at rest {summary['settle_time_s']:g} s after the path's end; "
              f"TCP speed left {summary['tcp_speed_end_m_s']:.3g} m/s")
-    if summary.get("path_end_s", 0.0) is None:
+    if summary.get("stopped"):
+        warn(f"stopped early: {summary['stopped']}")
+    elif summary.get("path_end_s", 0.0) is None:
         warn("the path was not done within the run (see max_duration)")
     if summary["max_error_m"] > 1e-6:
         warn(f"the TCP leaves the path by up to {summary['max_error_m']:.3g} m at the samples")

@@ -87,6 +87,7 @@ class SMPPOSettings(MPPOSettings):
     max_duration: float = 90.0  # [s] the run stops (and says so) if the path is not done by then;
     #                             default: twice the longer of the reference duration and L / feed_max
     max_step_time: float = 5.0  # [s] wall time per step (a step that stalls falls back, as in C)
+    stall_time: float = 3.0  # [s] a feed below 1 mm/s this long, short of the path's end, stops the run
 
 
 @dataclass(frozen=True)
@@ -165,7 +166,8 @@ def _smppo_settings(c: _Table, mppo: MPPOSettings, length: float, duration: floa
     base = dataclasses.replace(mppo, max_step_time=min(mppo.max_step_time, d.max_step_time))
     return _mppo_settings(c, base, SMPPOSettings, feed_weight=c.number("feed_weight", d.feed_weight, ge=0.0,
                                                                        unit="W s^2/m^2"),
-                          feed_min=feed_min, feed_max=feed_max, progress_weight=progress, max_duration=max_duration)
+                          feed_min=feed_min, feed_max=feed_max, progress_weight=progress, max_duration=max_duration,
+                          stall_time=c.number("stall_time", d.stall_time, gt=0.0, unit="s"))
 
 
 # --------------------------------------------------------------------------- loading

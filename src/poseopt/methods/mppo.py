@@ -108,7 +108,12 @@ class HorizonNLP:
 
     @property
     def ubg(self) -> np.ndarray:
-        return np.zeros(self.g.numel())
+        """0 for the equalities; +inf for sMPPO's s_j - s_{j-1} >= 0 (s never goes back at the points)."""
+        if not self.n_extra:
+            return np.zeros(self.g.numel())
+        per = np.zeros(self.constraints_per_interval)
+        per[-self.d:] = np.inf  # each interval's last d constraints
+        return np.tile(per, self.N)
 
     def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(X: (N, d, nx) collocation states, U: (N, n_torques, nu) controls: torques in N m / N, ...)."""
@@ -217,7 +222,7 @@ def build_horizon_nlp(robot: Robot, drives: DriveModel, settings: MPPOSettings,
         w += xs + scaled
         us = [u_max * u for u in scaled]
         nodes = [x_start] + xs
-        dyn_q, dyn_qd, dyn_s, servo = [], [], [], []
+        dyn_q, dyn_qd, dyn_s, servo, forward = [], [], [], [], []
         for j in range(1, d + 1):
             q_j, qd_j = nodes[j][:n], nodes[j][n:2 * n]
             x_dot = sum(c_mat[r, j] * nodes[r] for r in range(d + 1)) / h  # eq. (5.9), left side
@@ -228,6 +233,7 @@ def build_horizon_nlp(robot: Robot, drives: DriveModel, settings: MPPOSettings,
             if scaled_time:  # s' = sd, sd' = sdd (eq. 6.2 for the timing law)
                 s_j, sd_j = nodes[j][2 * n], nodes[j][2 * n + 1]
                 dyn_s.append(ca.vertcat(x_dot[2 * n] - sd_j, (x_dot[2 * n + 1] - u_j[n]) / PATH_ACCEL_SCALE))
+                forward.append((s_j - nodes[j - 1][2 * n]) * SERVO_SCALE)  # s_j >= s_{j-1}: never back
             if settings.formulation == "collocated" or j == d:
                 target = p_of_s(s_j) if scaled_time else refs[:, k * d + j - 1]  # eq. (6.3) / (5.10)
                 servo.append((robot.forward_kinematics(q_j) - target) * SERVO_SCALE)
@@ -238,7 +244,7 @@ def build_horizon_nlp(robot: Robot, drives: DriveModel, settings: MPPOSettings,
         for u in us:  # control changes between consecutive control values, against chatter
             cost += settings.torque_smoothing * ca.sumsqr((u - last_u) / u_max)
             last_u = u
-        g += dyn_q + dyn_qd + dyn_s + servo
+        g += dyn_q + dyn_qd + dyn_s + servo + forward
         x_start = xs[-1]
     q_end, qd_end = x_start[:n], x_start[n:2 * n]
     terminal = ca.SX(0)
@@ -388,6 +394,7 @@ def assemble(nlp: HorizonNLP, run, s_of_t, sd_of_t, method: str, solve_time: flo
                              or run.path_end_time is None, run.failed),
         "path_end_s": run.path_end_time,  # when the path was done (None: not within the run)
         **({"failure": run.failed} if run.failed else {}),
+        **({"stopped": run.stopped} if run.stopped else {}),
         "solve_time_s": solve_time,
         "steps": k_count,
         "step_ms": {"median": float(np.median(step_ms)), "p95": float(np.percentile(step_ms, 95)),

@@ -52,6 +52,7 @@ class RecedingResult:
     interrupted: bool = False  # Ctrl-C: the loop stopped after the last applied step
     failed: str = ""  # why the loop stopped early with nothing sane to apply (a non-finite solution)
     path_end_time: float | None = None  # [s] when the path was done (None: never)
+    stopped: str = ""  # why the task ended the run early (the path not done), or ""
     rest_relaxed: int = 0  # times the rest requirement was moved later because a step was infeasible
 
 
@@ -128,6 +129,10 @@ class FixedTiming:
         """Everything that must be zero at rest: the joint velocities."""
         return x[self.nlp.n: 2 * self.nlp.n]
 
+    def applied(self, states: np.ndarray, controls: np.ndarray, t: float) -> str:
+        """Told of every applied interval; a reason to stop the run early, or "" (never, here)."""
+        return ""
+
 
 def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: FixedTiming, x0: np.ndarray,
                  label: str = "mppo") -> RecedingResult:
@@ -195,6 +200,10 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: FixedTiming, x0: np
             result.applied_energy.append(e_step)
             x = xs[k, -1].copy()
             u_prev = us[k, -1].copy()
+            stop = task.applied(interval_states, us[k], t0 + h)
+            if stop:  # the task says this run cannot end as asked (sMPPO: the feed stalled)
+                result.stopped = stop
+                break
             if hasattr(bar, "set_postfix"):
                 bar.set_postfix(step_ms=f"{1e3 * result.step_seconds[-1]:.0f}", E_J=f"{energy:.0f}", refresh=False)
             if path_end is None and task.path_done(x, t0 + h):

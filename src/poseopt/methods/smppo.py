@@ -11,8 +11,10 @@ What the horizon's end is worth (:class:`ScaledTiming`): a 1.6 s horizon sees no
 after it, so with a small lambda the cheapest plan is to stand still -- holding costs the same
 wherever the robot stands, and the horizon never sees that the task then never ends.  The
 terminal cost therefore values the path left after the horizon: each metre of it costs at least
-the holding power for the time it takes at the highest feed, P_hold(q) / feed_max [J/m] (or the
-scenario's ``progress_weight``).  Once the plan reaches the path's end, the terminal credit and
+the holding power for the time it takes at the highest feed, P_hold(q) / feed_max [J/m], or the
+drive losses per metre of path so far where that is more (or the scenario's ``progress_weight``).
+A run whose feed stays below 1 mm/s for ``stall_time`` seconds short of the end is stopped and
+says so (status "degraded", ``stopped``).  Once the plan reaches the path's end, the terminal credit and
 hold time end as in C, and the end of that horizon becomes a fixed terminal time: from it on,
 s = L and every joint at rest at the interval boundaries (a plan that meets it still meets it
 shifted; rest bounds at an arrival time predicted anew at each step were seen to stop the robot
@@ -35,6 +37,8 @@ from poseopt.scenario import SMPPOSettings
 from poseopt.trajectory import CollocationTrajectory
 
 END_TOL = 1e-6  # [m] s within this of L counts as the path's end
+STALL_FEED = 1e-3  # [m/s] a feed below this for stall_time seconds, short of the end, is a stall
+MIN_TRAVEL = 0.05  # [m] the loss per metre so far counts from this much path on
 
 
 class ScaledTiming:
@@ -45,6 +49,9 @@ class ScaledTiming:
         self.max_steps = int(np.ceil(settings.max_duration / settings.h - 1e-9))
         self.i_s = 2 * nlp.n  # index of s in the state; sd follows it
         self.rest_from: float | None = None  # [s] the end and rest are required from this time on
+        self.loss = 0.0  # [J] drive losses of the applied intervals
+        self.travelled = 0.0  # [m] s reached
+        self.slow_since: float | None = None  # [s] since when the feed has been below STALL_FEED
 
     def holding_power(self, q: np.ndarray) -> float:
         """P_w at rest in pose q: the drives' losses under the holding torque -g(q) [W]."""
@@ -58,8 +65,10 @@ class ScaledTiming:
         arrives = max(s_end, x[self.i_s]) >= length - END_TOL  # the horizon sees the path's end
         remaining = -1.0 if arrives else (length - s_end) / settings.feed_max  # path time left, at least
         progress = settings.progress_weight
-        if progress is None:
-            progress = self.holding_power(x[: nlp.n]) / settings.feed_max
+        if progress is None:  # what a metre of the rest of the path costs, at least: the holding
+            # power at the highest feed, or the loss per metre so far if that is more
+            progress = max(self.holding_power(x[: nlp.n]) / settings.feed_max,
+                           self.loss / self.travelled if self.travelled > MIN_TRAVEL else 0.0)
         p = nlp.parameters(x, None, remaining, u_prev, progress)
         if arrives and self.rest_from is None:  # from now on: at the end and at rest by this time
             self.rest_from = t0 + nlp.N * settings.h
@@ -98,6 +107,24 @@ class ScaledTiming:
         xs = np.concatenate([q, qd, s[:, :, None], sd[:, :, None]], axis=2)
         tau = holding_torques(nlp, q)
         return nlp.pack(xs, np.concatenate([tau, np.zeros(tau.shape[:2] + (1,))], axis=2))
+
+    def applied(self, states: np.ndarray, controls: np.ndarray, t: float) -> str:
+        """Keep the loss per metre of path so far (the progress weight), and stop a stalled run."""
+        nlp, n = self.nlp, self.nlp.n
+        b, h = nlp.colloc.B, self.settings.h
+        for j in range(1, nlp.d + 1):
+            u = controls[j - 1] if nlp.n_torques == nlp.d else controls[0]
+            self.loss += h * b[j - 1] * float(nlp.drives.power(u[:n], states[j, n: 2 * n])[1])
+        s, sd = states[-1, self.i_s], states[-1, self.i_s + 1]
+        self.travelled = s
+        if s >= self.path.length - END_TOL or sd > STALL_FEED:
+            self.slow_since = None
+        elif self.slow_since is None:
+            self.slow_since = t
+        elif t - self.slow_since >= self.settings.stall_time:
+            return (f"the feed stayed below {STALL_FEED:g} m/s for {self.settings.stall_time:g} s at s = {s:.4f} m "
+                    f"of {self.path.length:.4f} m (t = {t:.2f} s): stalled, the path not done")
+        return ""
 
     def path_done(self, x: np.ndarray, t: float) -> bool:
         return bool(x[self.i_s] >= self.path.length - END_TOL)
