@@ -117,3 +117,23 @@ def test_path_needing_more_hexapod_travel_than_it_has(tmp_path, paper, capsys):
     assert err.count("\n") == 1 and "pinched.toml: path: point" in err
     assert "out of reach of the 5-joint robot" in err and "hex_x at its upper limit 0.05" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_corner_acceleration_beyond_the_hexapod_is_warned(tmp_path, paper, capsys):
+    """Newton for the 30 kg platform alone: at the feed v the TCP needs m (v^2 |p''(s)| + g) of hex_y
+    at the sharpest spline corner; the reference asks 3x its 3000 N, a 4.5x slower feed does not."""
+    assert main(["validate", "paper"]) == 0
+    err = capsys.readouterr().err
+    s = np.linspace(5.68, 5.69, 20001)
+    kappa = np.linalg.norm(paper.path.curvature_vector(s), axis=1).max()
+    demand = paper.timing.feed**2 * kappa
+    import re
+
+    said = float(re.search(r"demands (\d+) m/s\^2", err).group(1))
+    assert "at the TCP at s = 5.684 m" in err and "hex_y" in err
+    assert abs(said - demand) < 0.02 * demand  # the check samples the path every 10 um
+    assert 30.0 * (demand + 9.81) > 3000.0  # and it is right to warn
+    slow = tmp_path / "slow.toml"
+    slow.write_text('base = "paper"\n[timing]\nduration = 200.0\n')
+    assert main(["validate", str(slow)]) == 0
+    assert "warning" not in capsys.readouterr().err

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from poseopt import __version__, api
 from poseopt.errors import PoseoptError, SolverError
-from poseopt.feasibility import check_reachable, check_speed
+from poseopt.feasibility import check_reachable, check_speed, tcp_acceleration_warning
 from poseopt.methods import METHODS
 from poseopt.report.figures import write_figures
 from poseopt.report.files import read_result, write_atomic, write_result
@@ -82,8 +82,17 @@ def _stopped(method: str, summary: dict, folder: Path) -> int | None:
     return None
 
 
+def _warn_path(scenario, methods) -> None:
+    """The task's own limits, said once before solving (see feasibility.tcp_acceleration_warning)."""
+    if any(METHODS[m].robot == "full" and METHODS[m].timing == "reference" for m in methods):
+        text = tcp_acceleration_warning(scenario, scenario.robot)
+        if text:
+            print(f"warning: {text}", file=sys.stderr)
+
+
 def _run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
+    _warn_path(scenario, [args.method])
     result = api.run(scenario, args.method, horizon=args.horizon)
     folder = write_result(result, args.out)
     s = result.summary()
@@ -102,6 +111,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def _compare(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
+    _warn_path(scenario, list(METHODS))
     summaries, results = {}, []
     for method in METHODS:
         folder = args.out / method
@@ -134,6 +144,7 @@ def _validate(args: argparse.Namespace) -> int:
     for robot in robots:
         check_speed(scenario, robot)
         check_reachable(scenario, robot)  # the start pose first, then every path point
+    _warn_path(scenario, list(METHODS))
     joints = " and ".join(f"{r.n}-joint" for r in robots)
     print(f"{scenario.source}: ok: {len(scenario.path.waypoints)} waypoints, path {scenario.path.length:.3f} m, "
           f"{scenario.timing.duration:g} s (feed {scenario.timing.feed:.3g} m/s); every path point within reach of the "

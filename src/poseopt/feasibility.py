@@ -152,3 +152,48 @@ def check_speed(scenario: Scenario, robot: Robot) -> None:
             f"t = {t[i]:.3f} s, s = {s[i]:.3f} m, ({p[0]:.4f}, {p[1]:.4f}) m: duration must be >= {t_min:.3g} s "
             f"for this {scenario.path.length:.3g} m path"
         )
+
+
+def tcp_acceleration_warning(scenario: Scenario, robot: Robot) -> str:
+    """A warning where the timing law demands more TCP acceleration than the last drives can give.
+
+    Where the chain ends in world-frame prismatic joints (the XY hexapod) and the only body they
+    carry is a point mass at the TCP (the platform), Newton's law for that mass alone is exact:
+    tau_i = m * a_i' (p_tcp'' + g e_y) for each such joint, in every pose.  At the constant feed v
+    the path demands p'' = v^2 p''(s), so |tau_i| <= max_effort_i bounds the curvature the TCP can
+    follow.  Not an error: the collocation methods meet the path at their collocation points
+    only, and the reference path's spline corners break this bound (see docs/reliability.md).
+    """
+    chain, moving = scenario.chain, set(robot.names)
+    tail = []
+    for joint in reversed(chain.joints):
+        if joint.kind != "prismatic" or joint.axis_frame != "world" or joint.name not in moving:
+            break
+        tail.insert(0, joint)
+    if not tail:
+        return ""
+    names = {j.name for j in tail}
+    offsets_zero = all(j.origin == (0.0, 0.0) for j in tail[1:]) and tuple(chain.tcp) == (0.0, 0.0)
+    carried = [b for b in chain.bodies if b.joint in names]
+    if not offsets_zero or not carried or any(b.joint != tail[-1].name or tuple(b.com) != (0.0, 0.0)
+                                              for b in carried):
+        return ""
+    mass = sum(b.mass for b in carried)
+    path, feed = scenario.path, scenario.timing.feed
+    s = np.linspace(0.0, path.length, int(np.ceil(path.length / 1e-5)) + 1)  # 10 um: the corners are ~0.1 mm
+    accel = feed**2 * path.curvature_vector(s)
+    worst = (0.0, 0, tail[0])
+    for joint in tail:
+        axis = np.asarray(joint.axis, float)
+        force = mass * np.abs(accel @ axis + scenario.chain.gravity * axis[1])
+        i = int(np.argmax(force))
+        if force[i] / joint.max_effort > worst[0]:
+            worst = (force[i] / joint.max_effort, i, joint)
+    ratio, i, joint = worst
+    if ratio <= 1.0:
+        return ""
+    radius = 1e3 / max(np.linalg.norm(path.curvature_vector(s[i])), 1e-300)
+    return (f"the path demands {np.linalg.norm(accel[i]):.0f} m/s^2 at the TCP at s = {s[i]:.3f} m (radius {radius:.2f} mm "
+            f"at the feed {feed:.3g} m/s): {ratio:.1f} x what {joint.name}'s {joint.max_effort:g} N give the "
+            f"{mass:g} kg it carries, so no motion follows the path exactly there; the collocation methods meet "
+            f"it at their collocation points only (see max_error_dense_m)")
