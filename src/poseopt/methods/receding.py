@@ -167,7 +167,7 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: FixedTiming, x0: np
                         sol = solver.solve(task.cold_guess(terms, x, t0), p, lbx, ubx)
                 else:
                     sol = solver.solve(task.cold_guess(terms, x, t0), p, lbx, ubx)
-                while not sol.success and not ctrl_c.requested and task.relax(t0):  # rest later, if that helps
+                if not sol.success and not ctrl_c.requested and task.relax(t0):  # rest later, if that helps
                     result.rest_relaxed += 1
                     p, lbx, ubx = task.step(x, t0, u_prev, plan)
                     sol = solver.solve(plan if plan is not None else task.cold_guess(terms, x, t0), p, lbx, ubx)

@@ -15,7 +15,8 @@ the holding power for the time it takes at the highest feed, P_hold(q) / feed_ma
 drive losses per metre of path so far where that is more (or the scenario's ``progress_weight``).
 A run whose feed stays below 1 mm/s for ``stall_time`` seconds short of the end is stopped and
 says so (status "degraded", ``stopped``).  Once the plan reaches the path's end, the terminal credit and
-hold time end as in C, and the end of that horizon becomes a fixed terminal time: from it on,
+hold time end as in C; once a plan is at the end a quarter horizon before its own end (its TCP
+then at rest, since s <= L and sd >= 0), the end of that horizon becomes a fixed terminal time: from it on,
 s = L and every joint at rest at the interval boundaries (a plan that meets it still meets it
 shifted; rest bounds at an arrival time predicted anew at each step were seen to stop the robot
 short of the end, and rest required only at the receding horizon's end let the nullspace motion
@@ -61,8 +62,12 @@ class ScaledTiming:
 
     def step(self, x: np.ndarray, t0: float, u_prev: np.ndarray, plan: np.ndarray | None):
         nlp, settings, length = self.nlp, self.settings, self.path.length
-        s_end = nlp.unpack(plan)[0][-1, -1, self.i_s] if plan is not None else x[self.i_s]
-        arrives = max(s_end, x[self.i_s]) >= length - END_TOL  # the horizon sees the path's end
+        s_plan = nlp.unpack(plan)[0][:, -1, self.i_s] if plan is not None else np.full(nlp.N, x[self.i_s])
+        s_end = s_plan[-1]
+        # The plan is at the path's end (and so its TCP at rest) a quarter horizon before its own end:
+        # the rest can be required from the horizon's end on without asking for a sudden stop.
+        settled = s_plan[-max(1, nlp.N // 4):] >= length - END_TOL
+        arrives = bool(settled.all()) or x[self.i_s] >= length - END_TOL
         remaining = -1.0 if arrives else (length - s_end) / settings.feed_max  # path time left, at least
         progress = settings.progress_weight
         if progress is None:  # what a metre of the rest of the path costs, at least: the holding
