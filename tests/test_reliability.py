@@ -228,3 +228,25 @@ def test_a_rebuilt_result_evaluates_as_the_original(compared):
     assert np.array_equal(states[1:, 0], states[:-1, -1])
     assert np.allclose(result.trajectory.weights.sum(), len(states) * s["h_s"] * Collocation(s["degree"]).B.sum())
     assert read_result(compared.out / "mppo", scenario, "ik") is None  # another method's folder
+
+
+def test_ctrl_c_in_compare_keeps_the_table_of_what_is_done(compared, tmp_path, monkeypatch, capsys):
+    out = tmp_path / "out"
+    shutil.copytree(compared.out, out)
+    s = _summary(out / "smppo")
+    (out / "smppo" / "summary.json").write_text(json.dumps({**s, "status": "interrupted"}))  # to be redone
+    real, calls = mppo_module.IpoptSolver.solve, []
+
+    def solve(self, *args, **kwargs):
+        calls.append(1)
+        if len(calls) == 5:
+            os.kill(os.getpid(), signal.SIGINT)
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(mppo_module.IpoptSolver, "solve", solve)
+    assert main(["compare", str(compared.scenario), "--out", str(out)]) == 130
+    table = (out / "comparison.txt").read_text()
+    assert "smppo (interrupted)" in table and "mppo-3joint" in table and "100.0 %" in table
+    assert _summary(out / "smppo")["status"] == "interrupted" and _summary(out / "smppo")["steps"] == 4
+    assert "smppo (interrupted)" in (out / "report.html").read_text()
+    assert "poseopt: interrupted: smppo" in capsys.readouterr().err

@@ -113,6 +113,7 @@ def _compare(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     _warn_path(scenario, list(METHODS))
     summaries, results = {}, []
+    code = 0
     for method in METHODS:
         folder = args.out / method
         result = None if args.fresh else read_result(folder, scenario, method)
@@ -122,12 +123,17 @@ def _compare(args: argparse.Namespace) -> int:
         else:
             result = api.run(scenario, method)
             write_result(result, folder)
-            if (code := _stopped(method, result.summary(), folder)) is not None:
-                return code
+            if (code := _stopped(method, result.summary(), folder) or 0):
+                # keep what is done: the table and report of the finished methods, and this one's part
+                results.append(result)
+                summaries[f"{method} ({result.summary()['status']})"] = result.summary()
+                break
         write_figures([result], folder)
         results.append(result)
         summaries[method] = result.summary()
         _warn_limits(method, summaries[method])
+    if not summaries:
+        return code
     write_figures(results, args.out)
     table = comparison_table(summaries)
     write_atomic(args.out / "comparison.txt", table + "\n")
@@ -135,7 +141,7 @@ def _compare(args: argparse.Namespace) -> int:
     print(f"scenario {scenario.name}: {scenario.description}")
     print(table)
     print(f"results in {args.out}, report {report}")
-    return 0
+    return code
 
 
 def _validate(args: argparse.Namespace) -> int:
