@@ -19,7 +19,7 @@ from __future__ import annotations
 import time
 from collections import Counter
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -75,6 +75,21 @@ def holding_torques(nlp: HorizonNLP, q: np.ndarray) -> np.ndarray:
     holding = -np.asarray(nlp.robot.gravity.map(big_n * d)(q.reshape(-1, n).T)).T.reshape(big_n, d, n)
     us = holding[:, d - nlp.n_torques:, :]  # every collocation point, or the interval's end
     return np.clip(us, -nlp.robot.max_effort, nlp.robot.max_effort)
+
+
+class HorizonTask(Protocol):
+    """What the loop asks of a task (C: :class:`FixedTiming`; D: ``smppo.ScaledTiming``)."""
+
+    max_steps: int
+
+    def step(self, x: np.ndarray, t0: float, u_prev: np.ndarray,
+             plan: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...  # p, lbx, ubx
+    def cold_guess(self, terms: IKTerms, x: np.ndarray, t0: float) -> np.ndarray: ...
+    def relax(self, t0: float) -> bool: ...  # loosen what made this step infeasible, if anything
+    def path_done(self, x: np.ndarray, t: float) -> bool: ...
+    def rest_control(self, x: np.ndarray) -> np.ndarray: ...
+    def speeds(self, x: np.ndarray) -> np.ndarray: ...  # all zero at rest
+    def applied(self, states: np.ndarray, controls: np.ndarray, t: float) -> str: ...  # "" or why to stop
 
 
 class FixedTiming:
@@ -134,7 +149,7 @@ class FixedTiming:
         return ""
 
 
-def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: FixedTiming, x0: np.ndarray,
+def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np.ndarray,
                  label: str = "mppo") -> RecedingResult:
     """The receding-horizon loop over any horizon NLP, solver and task (see the module doc)."""
     settings = nlp.settings
@@ -238,4 +253,4 @@ def _shifted(nlp: HorizonNLP, values: np.ndarray, times: int, per: int | None = 
     return values
 
 
-__all__ = ["FixedTiming", "RecedingResult", "holding_torques", "ik_states", "run_receding"]
+__all__ = ["FixedTiming", "HorizonTask", "RecedingResult", "holding_torques", "ik_states", "run_receding"]
