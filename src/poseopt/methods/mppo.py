@@ -37,7 +37,7 @@ from poseopt.errors import SolverError
 from poseopt.interrupt import trap
 from poseopt.methods.collocation import Collocation
 from poseopt.methods.ik import differentiate
-from poseopt.methods.receding import FixedTiming, RecedingResult, run_receding
+from poseopt.methods.receding import FixedTiming, HorizonTask, RecedingResult, run_receding
 from poseopt.model import DriveModel, Robot
 from poseopt.path import ReferencePath
 from poseopt.scenario import MPPOSettings
@@ -165,8 +165,7 @@ class HorizonNLP:
         for ever once the TCP holds still, so rest would make every later step infeasible.
         """
         r, n = self.robot, self.n
-        (s_lo, s_hi), (sd_lo, sd_hi) = self.extra_bounds if self.n_extra else ((0.0, 0.0), (0.0, 0.0))
-        extra_lo, extra_hi = ([s_lo, sd_lo], [s_hi, sd_hi]) if self.n_extra else ([], [])
+        extra_lo, extra_hi = [lo for lo, _ in self.extra_bounds], [hi for _, hi in self.extra_bounds]
         lo_x = np.tile(np.concatenate([r.lower, -r.max_speed, extra_lo]), (self.N, self.d, 1))
         hi_x = np.tile(np.concatenate([r.upper, r.max_speed, extra_hi]), (self.N, self.d, 1))
         at_rest = self.collocation_times(t0) >= rest_from - 1e-12
@@ -352,7 +351,7 @@ def mppo(robot: Robot, drives: DriveModel, path, timing, q0: np.ndarray, setting
     return assemble(nlp, run, timing.s, lambda t: timing.evaluate(t)[1], method, time.perf_counter() - started)
 
 
-def receding(nlp: HorizonNLP, task, x0: np.ndarray, method: str) -> RecedingResult:
+def receding(nlp: HorizonNLP, task: HorizonTask, x0: np.ndarray, method: str) -> RecedingResult:
     """IPOPT in the receding-horizon loop; an error if not even the first step could be applied."""
     run = run_receding(nlp, IpoptSolver(nlp), task, x0, label=method)
     if not run.states:  # stopped before the first step was applied: nothing to keep

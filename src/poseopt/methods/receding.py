@@ -210,7 +210,7 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
             interval_states = np.vstack([x[None, :], xs[k]])
             result.states.append(interval_states)
             result.torques.append(us[k].copy())
-            e_step = float(_interval_energy(nlp, interval_states, us[k]))
+            e_step = interval_energy(nlp, interval_states, us[k])
             energy += e_step
             result.applied_energy.append(e_step)
             x = xs[k, -1].copy()
@@ -236,13 +236,13 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
     return result
 
 
-def _interval_energy(nlp: HorizonNLP, states: np.ndarray, torques: np.ndarray) -> float:
-    """Radau quadrature of P_w over one interval with the torques applied."""
+def interval_energy(nlp: HorizonNLP, states: np.ndarray, controls: np.ndarray, part: int = 0) -> float:
+    """Radau quadrature over one interval, with the torques applied, of P_w (``part`` 0; 1: P_loss, 2: P_mech)."""
     n, d = nlp.n, nlp.d
     total = 0.0
     for j in range(1, d + 1):
-        tau = torques[j - 1] if nlp.n_torques == d else torques[0]
-        total += nlp.settings.h * nlp.colloc.B[j - 1] * float(nlp.drives.power(tau[:n], states[j, n:2 * n])[0])
+        tau = controls[j - 1] if nlp.n_torques == d else controls[0]
+        total += nlp.settings.h * nlp.colloc.B[j - 1] * float(nlp.drives.power(tau[:n], states[j, n:2 * n])[part])
     return total
 
 
@@ -253,4 +253,4 @@ def _shifted(nlp: HorizonNLP, values: np.ndarray, times: int, per: int | None = 
     return values
 
 
-__all__ = ["FixedTiming", "HorizonTask", "RecedingResult", "holding_torques", "ik_states", "run_receding"]
+__all__ = ["FixedTiming", "HorizonTask", "RecedingResult", "holding_torques", "ik_states", "interval_energy", "run_receding"]

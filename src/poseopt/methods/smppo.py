@@ -31,7 +31,7 @@ import numpy as np
 
 from poseopt.methods.ik import IKTerms
 from poseopt.methods.mppo import HorizonNLP, assemble, build_horizon_nlp, receding
-from poseopt.methods.receding import holding_torques, ik_states
+from poseopt.methods.receding import holding_torques, ik_states, interval_energy
 from poseopt.model import DriveModel, Robot
 from poseopt.path import ReferencePath
 from poseopt.scenario import SMPPOSettings
@@ -115,11 +115,7 @@ class ScaledTiming:
 
     def applied(self, states: np.ndarray, controls: np.ndarray, t: float) -> str:
         """Keep the loss per metre of path so far (the progress weight), and stop a stalled run."""
-        nlp, n = self.nlp, self.nlp.n
-        b, h = nlp.colloc.B, self.settings.h
-        for j in range(1, nlp.d + 1):
-            u = controls[j - 1] if nlp.n_torques == nlp.d else controls[0]
-            self.loss += h * b[j - 1] * float(nlp.drives.power(u[:n], states[j, n: 2 * n])[1])
+        self.loss += interval_energy(self.nlp, states, controls, part=1)
         s, sd = states[-1, self.i_s], states[-1, self.i_s + 1]
         self.travelled = s
         if s >= self.path.length - END_TOL or sd > STALL_FEED:
