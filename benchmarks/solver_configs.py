@@ -23,18 +23,32 @@ from poseopt.methods.receding import FixedTiming, run_receding
 from poseopt.methods.smppo import ScaledTiming
 
 CONFIGS: dict[str, dict] = {
-    "default": {},
+    "default": {},  # warm starts: monotone barrier from mu 1e-6
+    "adaptive-mu": {"warm_mu_strategy": "adaptive"},  # the default until 2026-12-13
+    "extend-shift": {"shift": "extend"},  # a scenario setting, not an IPOPT option
+    "adaptive-mu1e-4": {"warm_mu_strategy": "adaptive", "warm_mu_init": 1e-4},
+    "adaptive-mu1e-8": {"warm_mu_strategy": "adaptive", "warm_mu_init": 1e-8},
+    "monotone-mu1e-4": {"warm_mu_init": 1e-4},
+    "monotone-mu1e-5": {"warm_mu_init": 1e-5},
+    "monotone-mu1e-5+tol1e-4": {"warm_mu_init": 1e-5, "tol": 1e-4, "constr_viol_tol": 1e-6},
+    "bound-push1e-6": {"warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6},
     "tol1e-4": {"tol": 1e-4, "constr_viol_tol": 1e-6},
     "no-mumps-scaling": {"mumps_permuting_scaling": 0, "mumps_scaling": 0},
     "tol1e-4+no-mumps-scaling": {"tol": 1e-4, "constr_viol_tol": 1e-6, "mumps_permuting_scaling": 0,
                                  "mumps_scaling": 0},
-    "monotone-mu": {"mu_strategy": "monotone"},
     "limited-memory": {"hessian_approximation": "limited-memory"},
 }
 
 
+SETTINGS = ("shift", "warm_mu_strategy", "warm_mu_init")  # keys of a configuration that are MPPO settings, not IPOPT options
+
+
 def measure(method: str, steps: int, options: dict) -> dict:
     sc = poseopt.load_scenario("paper")
+    settings = {k: v for k, v in options.items() if k in SETTINGS}
+    options = {k: v for k, v in options.items() if k not in SETTINGS}
+    sc = dataclasses.replace(sc, mppo=dataclasses.replace(sc.mppo, **settings),
+                             smppo=dataclasses.replace(sc.smppo, **settings))
     robot = sc.robot
     q0 = start_pose(sc, robot)
     if method == "mppo":

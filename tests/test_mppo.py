@@ -235,3 +235,41 @@ def test_offline_optimum_is_no_worse_than_the_receding_horizon(short, capsys, tm
 def test_full_horizon_refused_for_ik_methods():
     with pytest.raises(poseopt.PoseoptError, match="--horizon full needs"):
         poseopt.run(poseopt.load_scenario("paper"), "ik", horizon="full")
+
+
+@pytest.mark.parametrize("formulation", ["collocated", "paper"])
+def test_extended_shift_puts_the_new_last_interval_on_the_path(short, formulation):
+    """``shift = "extend"``: the shifted plan's new last interval moves on at its start velocity, is
+    pulled onto its references by IK within the joint ranges, and gets the torques of that motion
+    (qd constant, so tau = c(q, qd) - g(q); ``paper``: at the interval's end): its servo residual
+    and its velocity-dynamics residual are then zero, where the repeated copy stands still while
+    the reference moves on."""
+    from poseopt.methods.ik import IKTerms
+    from poseopt.methods.mppo import SERVO_SCALE
+
+    settings = dataclasses.replace(short.mppo, formulation=formulation)
+    nlp = build_horizon_nlp(short.robot, short.drives, settings)
+    task = FixedTiming(nlp, short.path, short.timing)
+    terms = IKTerms(short.robot)
+    x0 = np.concatenate([start_pose(short, short.robot), np.zeros(short.robot.n)])
+    t0 = 1.0  # mid-path, at the constant feed
+    plan = nlp.shift(task.cold_guess(terms, x0, t0 - settings.h))
+    p, lbx, ubx = task.step(x0, t0, np.zeros(short.robot.n), plan)
+    g = ca.Function("g", [nlp.x, nlp.p], [nlp.g])
+    per, n, d = nlp.constraints_per_interval, nlp.n, nlp.d
+    servo_rows = slice(2 * n * d, per)
+
+    def last_rows(w):
+        rows = np.asarray(g(w, p)).ravel()[-per:]
+        return rows[n * d: 2 * n * d], rows[servo_rows] / SERVO_SCALE
+
+    _, servo_repeat = last_rows(plan)
+    dyn_qd, servo = last_rows(task.extend(terms, plan, t0))
+    assert np.abs(servo_repeat).max() > 1e-3  # the copy: about one interval of path behind
+    assert np.abs(servo).max() < 1e-9
+    if formulation == "paper":  # one torque per interval: the motion's torque at its end point only
+        dyn_qd = dyn_qd[-n:]
+    assert np.abs(dyn_qd).max() < 1e-9
+    last = slice(-nlp.per_interval, None)  # the new interval's variables
+    extended = task.extend(terms, plan, t0)[last]
+    assert np.all(extended >= lbx[last] - 1e-12) and np.all(extended <= ubx[last] + 1e-12)

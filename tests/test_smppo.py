@@ -76,7 +76,7 @@ def test_cost_rewards_the_feed_not_the_position(short):
     grad = ca.Function("grad", [nlp.x, nlp.p], [ca.gradient(nlp.f, nlp.x)])
     rng = np.random.default_rng(1)
     x, p = rng.uniform(0.1, 0.3, nlp.x.numel()), rng.uniform(0.1, 0.3, nlp.p.numel())
-    p[-1] = 0.0  # no progress weight
+    p[-2:] = 0.0, 1.0  # no progress weight; the feed rewarded
     g = nlp.unpack(np.asarray(grad(x, p)).ravel() / mppo_module.COST_SCALE)[0]  # gradient blocks, state part
     xs = nlp.unpack(x)[0]
     i_s = 2 * short.robot.n
@@ -84,6 +84,52 @@ def test_cost_rewards_the_feed_not_the_position(short):
     b = nlp.colloc.B
     expected = -2 * settings.feed_weight * settings.h * b[None, :] * xs[:, :, i_s + 1]
     assert np.allclose(g[:, :, i_s + 1], expected, rtol=1e-9)
+    p[-1] = 0.0  # once the end time is fixed the feed earns nothing: f does not depend on sd at all
+    g = nlp.unpack(np.asarray(grad(x, p)).ravel() / mppo_module.COST_SCALE)[0]
+    assert np.allclose(g[:, :, i_s + 1], 0.0, atol=1e-12)
+
+
+def test_after_the_fixed_end_time_the_path_variables_are_fixed(short):
+    """From the terminal time on, s = L and sd = sdd = 0 at every point of the intervals that start
+    there (left free, s <= L, sd >= 0, s_j >= s_{j-1} and s' = sd would all be active at once);
+    the interval that ends there has s = L and sd = 0 at its end only."""
+    nlp = mppo_module.build_horizon_nlp(short.robot, short.drives, short.smppo, short.path)
+    task = smppo_module.ScaledTiming(nlp, short.path, short.smppo)
+    h, big_n, n = short.smppo.h, nlp.N, nlp.n
+    task.rest_from = 5 * h  # boundary of interval 4; intervals 5.. start at or after it
+    x = np.concatenate([start_pose(short, short.robot), np.zeros(n), [0.5 * short.path.length, 0.2]])
+    _, lbx, ubx = task.step(x, 0.0, np.zeros(n + 1), None)
+    (lo, lo_u), (hi, hi_u) = nlp.unpack(lbx), nlp.unpack(ubx)
+    length = short.path.length
+    assert np.all(lo[5:, :, 2 * n] == length) and np.all(hi[5:, :, 2 * n] == length)
+    assert np.all(lo[5:, :, 2 * n + 1] == 0.0) and np.all(hi[5:, :, 2 * n + 1] == 0.0)
+    assert np.all(lo_u[5:, :, n] == 0.0) and np.all(hi_u[5:, :, n] == 0.0)
+    assert lo[4, -1, 2 * n] == length and hi[4, -1, 2 * n + 1] == 0.0  # the boundary at rest_from
+    assert lo[4, 0, 2 * n] == 0.0 and np.isinf(hi_u[4, 0, n])  # its interior free
+    assert np.all(lo[:4, :, 2 * n] == 0.0) and np.all(hi[:4, :, 2 * n + 1] == short.smppo.feed_max)
+    assert big_n > 5
+
+
+def test_a_path_left_at_full_feed_is_finished_without_stopping(tmp_path):
+    """The last 1.2 m of the reference path, which D reaches at its highest feed: once the horizon
+    sees the end, the plan brakes to a stop at the end -- no stop short of it and a dash (seen
+    with the feed reward kept on), no relaxing of the end time for ever (seen with the path
+    variables left free) -- and the run ends at rest, every step converged."""
+    reference = poseopt.load_scenario("paper").path
+    s = np.linspace(reference.length - 1.2, reference.length, 61)
+    np.savetxt(tmp_path / "end.csv", reference.position(s), delimiter=",", header="x,y", comments="")
+    (tmp_path / "end.toml").write_text('base = "paper"\nname = "end"\n[path]\nwaypoints = "end.csv"\n'
+                                       "[timing]\nduration = 6.0\n[methods.mppo]\nhorizon = 8\nh = 0.05\ndegree = 3\n")
+    sc = poseopt.load_scenario(tmp_path / "end.toml")
+    result = poseopt.run(sc, "smppo")
+    summary, tr = result.summary(), result.trajectory
+    assert summary["status"] == "ok" and set(summary["solver_status"]) == {"Solve_Succeeded"}
+    assert summary["at_rest"] and summary["path_end_s"] is not None
+    length = sc.path.length
+    inside = (tr.s > 1e-3) & (tr.s < length - 1e-3)
+    assert tr.sd[inside].min() > 0.05  # never stopped short of the end
+    assert tr.sd.max() > 0.99 * sc.smppo.feed_max  # at the highest feed before it
+    assert summary["duration_s"] < length / sc.smppo.feed_max + 1.0
 
 
 def test_larger_feed_weight_gives_shorter_duration(short):

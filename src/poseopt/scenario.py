@@ -70,6 +70,9 @@ class MPPOSettings:
     max_step_time: float = 30.0  # [s] wall time per step
     cold_max_iter: int = 3000  # IPOPT iterations for a cold start (the first step, retries)
     cold_max_time: float = 300.0  # [s] wall time for a cold start
+    shift: str = "repeat"  # warm start's new last interval: "repeat" the one before | "extend" (moved on, on the path)
+    warm_mu_strategy: str = "monotone"  # IPOPT's barrier update on warm starts: "monotone" | "adaptive"
+    warm_mu_init: float = 1e-6  # IPOPT's first barrier parameter on warm starts
 
 
 @dataclass(frozen=True)
@@ -147,6 +150,9 @@ def _mppo_settings(c: _Table, m: MPPOSettings, cls: type = MPPOSettings, **extra
         max_step_time=c.number("max_step_time", m.max_step_time, gt=0.0, unit="s"),
         cold_max_iter=c.integer("cold_max_iter", m.cold_max_iter, ge=1, le=1_000_000),
         cold_max_time=c.number("cold_max_time", m.cold_max_time, gt=0.0, unit="s"),
+        shift=c.string("shift", m.shift, choices=("extend", "repeat")),
+        warm_mu_strategy=c.string("warm_mu_strategy", m.warm_mu_strategy, choices=("monotone", "adaptive")),
+        warm_mu_init=c.number("warm_mu_init", m.warm_mu_init, gt=0.0, le=1.0),
         **extra,
     )
 

@@ -140,9 +140,13 @@ class HorizonNLP:
         return t0 + (k + self.colloc.tau[None, 1:]) * self.settings.h
 
     def parameters(self, x0: np.ndarray, references: np.ndarray | None, remaining: float, tau_prev: np.ndarray,
-                   progress: float = 0.0) -> np.ndarray:
+                   progress: float = 0.0, credit: bool | None = None, feed_reward: bool = True) -> np.ndarray:
         """Parameter vector: x0, the references p(s(t_k,j)) (N, d, 2; none when time-scaled), hold
-        time, credit, last control, and (time-scaled) the progress weight [J/m].
+        time, credit, last control, and (time-scaled) the progress weight [J/m] and whether the
+        feed is rewarded.
+
+        The stored-energy credit is on while the task goes on past the horizon (remaining > 0),
+        unless ``credit`` says otherwise.
 
         The terminal pose's holding power counts for the path time remaining after the horizon,
         or at most ``terminal_hold_time`` when that is set (the time the robot would need to
@@ -152,8 +156,9 @@ class HorizonNLP:
         if self.settings.terminal_hold_time > 0.0:
             hold = min(hold, self.settings.terminal_hold_time)
         refs = [] if references is None else np.ravel(references)
-        extra = [progress] if self.n_extra else []
-        return np.concatenate([x0, refs, [hold, float(remaining > 0.0)], tau_prev, extra])
+        extra = [progress, float(feed_reward)] if self.n_extra else []
+        on = remaining > 0.0 if credit is None else credit
+        return np.concatenate([x0, refs, [hold, float(on)], tau_prev, extra])
 
     def bounds(self, t0: float, rest_from: float) -> tuple[np.ndarray, np.ndarray]:
         """lbx, ubx: joint ranges, speeds and efforts; qd = 0 at interval ends later than ``rest_from``.
@@ -205,6 +210,7 @@ def build_horizon_nlp(robot: Robot, drives: DriveModel, settings: MPPOSettings,
     credit = ca.SX.sym("credit")  # 1 while the task goes on past the horizon's end, else 0
     u_prev = ca.SX.sym("u_prev", nu)  # the control applied last, for the smoothing term
     progress = ca.SX.sym("progress", n_extra)  # [J/m] what each metre of path left is worth (sMPPO)
+    feed_on = ca.SX.sym("feed_on", n_extra)  # 1 while the feed is rewarded, 0 once the end time is fixed
     extra_scale = (PATH_ACCEL_SCALE,) if scaled_time else ()
     u_max = ca.DM(np.concatenate([robot.max_effort, extra_scale]))
     tau_max = ca.DM(robot.max_effort)
@@ -239,7 +245,7 @@ def build_horizon_nlp(robot: Robot, drives: DriveModel, settings: MPPOSettings,
             p_w = power(tau_j, qd_j)[0]
             energy += h * b_w[j - 1] * p_w
             if scaled_time:  # eq. (6.10), with the feed sd (see SMPPOSettings.feed_weight)
-                cost -= h * b_w[j - 1] * settings.feed_weight * sd_j**2
+                cost -= h * b_w[j - 1] * settings.feed_weight * feed_on * sd_j**2
         for u in us:  # control changes between consecutive control values, against chatter
             cost += settings.torque_smoothing * ca.sumsqr((u - last_u) / u_max)
             last_u = u
@@ -259,7 +265,7 @@ def build_horizon_nlp(robot: Robot, drives: DriveModel, settings: MPPOSettings,
     if scaled_time:  # what the path left after the horizon is worth: progress is rewarded
         terminal += progress * (path.length - x_start[2 * n])
     cost += energy + terminal
-    x_all, p_all = ca.vertcat(*w), ca.vertcat(x0, ca.vec(refs), remaining, credit, u_prev, progress)
+    x_all, p_all = ca.vertcat(*w), ca.vertcat(x0, ca.vec(refs), remaining, credit, u_prev, progress, feed_on)
     return HorizonNLP(
         robot=robot, drives=drives, settings=settings, colloc=colloc,
         x=x_all, p=p_all, f=cost * COST_SCALE, g=ca.vertcat(*g),
@@ -302,7 +308,7 @@ class IpoptSolver:
             "max_wall_time": s.max_step_time, "mu_strategy": "adaptive",
             "bound_relax_factor": 1e-10,  # IPOPT relaxes bounds by 1e-8 by default: results then leave them
         }
-        self.base.update(options or {})
+        self.options = dict(options or {})  # given options win over the warm and cold defaults below
         self._solvers: dict[bool, ca.Function] = {}
 
     def _solver(self, warm: bool) -> ca.Function:
@@ -313,12 +319,18 @@ class IpoptSolver:
             opts = dict(self.base)
             if warm:
                 opts.update({"warm_start_init_point": "yes", "warm_start_bound_push": 1e-9,
-                             "warm_start_mult_bound_push": 1e-9, "mu_init": 1e-6})
+                             "warm_start_mult_bound_push": 1e-9, "mu_init": self.nlp.settings.warm_mu_init,
+                             "mu_strategy": self.nlp.settings.warm_mu_strategy})
             else:
                 opts.update({"max_iter": self.nlp.settings.cold_max_iter,
                              "max_wall_time": self.nlp.settings.cold_max_time})
+            opts.update(self.options)
             problem = {"x": self.nlp.x, "p": self.nlp.p, "f": self.nlp.f, "g": self.nlp.g}
-            self._solvers[warm] = ca.nlpsol("mppo_horizon", "ipopt", problem, {"ipopt": opts, "print_time": False})
+            # inputs_check off: CasADi counts fixed variables (lbx = ubx: rest, sMPPO's end) as equality
+            # constraints and warns "NLP is overconstrained" where IPOPT just removes them; the
+            # bounds are built here, consistent by construction
+            self._solvers[warm] = ca.nlpsol("mppo_horizon", "ipopt", problem,
+                                            {"ipopt": opts, "print_time": False, "inputs_check": False})
         return self._solvers[warm]
 
     def solve(self, guess: np.ndarray, p: np.ndarray, lbx: np.ndarray, ubx: np.ndarray,

@@ -69,6 +69,62 @@ def ik_states(nlp: HorizonNLP, terms: IKTerms, x0: np.ndarray, references: np.nd
     return q[1:].reshape(big_n, d, n), qd[1:].reshape(big_n, d, n)
 
 
+def extend_last_interval(nlp: HorizonNLP, terms: IKTerms, plan: np.ndarray, targets) -> np.ndarray:
+    """Fill the shifted plan's last interval (a copy of the one before it) with a guess on the path.
+
+    The copy stands still while the reference moves on by one interval (4.7 mm at the reference
+    feed): IPOPT started every warm step with that servo residual and spent most of its ~23
+    iterations on short steps shrinking it.  Instead, each collocation point of the new interval
+    moves on from the interval's start at its velocity, and is then pulled onto its reference
+    by pseudo-inverse IK (velocities kept).  ``targets(xs)`` gives the (d, 2) references of the
+    last interval from the extrapolated states xs (d, nx) (the task's; sMPPO's depend on s).
+    """
+    xs, us = nlp.unpack(np.array(plan, float))  # a copy: unpack's blocks are views
+    n, h = nlp.n, nlp.settings.h
+    start = xs[-2, -1] if nlp.N > 1 else xs[-1, -1]
+    tau = nlp.colloc.tau[1:]
+    new = np.tile(start, (nlp.d, 1))
+    new[:, :n] = start[:n] + np.outer(tau * h, start[n:2 * n])
+    new = extend_extra(nlp, new, start, tau * h)
+    robot = nlp.robot
+    for j, target in enumerate(targets(new)):
+        new[j, :n] = _bounded_pose(terms, robot, new[j, :n], target)
+    new[:, n:2 * n] = np.clip(new[:, n:2 * n], -robot.max_speed, robot.max_speed)
+    # the torques that keep these velocities (qdd = 0): tau = c(q, qd) - g(q), eq. (5.1)
+    tau = np.array([np.asarray(robot.coriolis(x[:n], x[n:2 * n]) - robot.gravity(x[:n])).ravel() for x in new])
+    us[-1, :, :n] = np.clip(tau[nlp.d - nlp.n_torques:], -robot.max_effort, robot.max_effort)
+    xs[-1] = new
+    return nlp.pack(xs, us)
+
+
+def _bounded_pose(terms: IKTerms, robot, q: np.ndarray, target: np.ndarray, iterations: int = 10) -> np.ndarray:
+    """Pseudo-inverse IK onto ``target`` within the joint ranges: a joint that reaches its limit
+    stays there and the others take over (a guess outside the bounds is pushed back in by IPOPT,
+    and off the path: the hexapod often works at its travel limit)."""
+    q = np.clip(q, robot.lower, robot.upper)
+    for _ in range(iterations):
+        e, jac, _ = (np.asarray(v) for v in terms.tracking(q, target))
+        e = e.ravel()
+        if np.linalg.norm(e) < 1e-10:
+            break
+        free = ~(((q <= robot.lower) & (jac.T @ e < 0)) | ((q >= robot.upper) & (jac.T @ e > 0)))
+        step = np.zeros_like(q)
+        step[free] = np.linalg.pinv(jac[:, free]) @ e
+        q = np.clip(q + step, robot.lower, robot.upper)
+    return q
+
+
+def extend_extra(nlp: HorizonNLP, new: np.ndarray, start: np.ndarray, dt: np.ndarray) -> np.ndarray:
+    """sMPPO's s and sd moved on at the feed (s at most L, the feed 0 there)."""
+    if not nlp.n_extra:
+        return new
+    i_s = 2 * nlp.n
+    length = nlp.extra_bounds[0][1]
+    new[:, i_s] = np.minimum(length, start[i_s] + start[i_s + 1] * dt)
+    new[:, i_s + 1] = np.where(new[:, i_s] < length, start[i_s + 1], 0.0)
+    return new
+
+
 def holding_torques(nlp: HorizonNLP, q: np.ndarray) -> np.ndarray:
     """tau = -g(q) (at rest) at the (N, d) points q, as the NLP's torque values, within the limits."""
     big_n, d, n = q.shape
@@ -85,6 +141,7 @@ class HorizonTask(Protocol):
     def step(self, x: np.ndarray, t0: float, u_prev: np.ndarray,
              plan: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...  # p, lbx, ubx
     def cold_guess(self, terms: IKTerms, x: np.ndarray, t0: float) -> np.ndarray: ...
+    def extend(self, terms: IKTerms, plan: np.ndarray, t0: float) -> np.ndarray: ...  # the shifted plan's new last interval
     def relax(self, t0: float) -> bool: ...  # loosen what made this step infeasible, if anything
     def path_done(self, x: np.ndarray, t: float) -> bool: ...
     def rest_control(self, x: np.ndarray) -> np.ndarray: ...
@@ -133,6 +190,10 @@ class FixedTiming:
         q, qd = ik_states(nlp, terms, x, self._references(t0), t0)
         return nlp.pack(np.concatenate([q, qd], axis=2), holding_torques(nlp, q))
 
+    def extend(self, terms: IKTerms, plan: np.ndarray, t0: float) -> np.ndarray:
+        """The shifted plan with its new last interval on the path (see :func:`extend_last_interval`)."""
+        return extend_last_interval(self.nlp, terms, plan, lambda xs: self._references(t0)[-1])
+
     def path_done(self, x: np.ndarray, t: float) -> bool:
         return t >= self.timing.duration - 1e-9
 
@@ -170,6 +231,8 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
                 break
             t0 = step * h
             plan = _shifted(nlp, previous.x, offset + 1) if previous is not None else None
+            if plan is not None and settings.shift == "extend":
+                plan = task.extend(terms, plan, t0)
             p, lbx, ubx = task.step(x, t0, u_prev, plan)
             started = time.perf_counter()
             with ctrl_c.abortable():
@@ -253,4 +316,4 @@ def _shifted(nlp: HorizonNLP, values: np.ndarray, times: int, per: int | None = 
     return values
 
 
-__all__ = ["FixedTiming", "HorizonTask", "RecedingResult", "holding_torques", "ik_states", "interval_energy", "run_receding"]
+__all__ = ["FixedTiming", "HorizonTask", "RecedingResult", "extend_last_interval", "holding_torques", "ik_states", "interval_energy", "run_receding"]

@@ -31,7 +31,7 @@ import numpy as np
 
 from poseopt.methods.ik import IKTerms
 from poseopt.methods.mppo import HorizonNLP, assemble, build_horizon_nlp, receding
-from poseopt.methods.receding import holding_torques, ik_states, interval_energy
+from poseopt.methods.receding import extend_last_interval, holding_torques, ik_states, interval_energy
 from poseopt.model import DriveModel, Robot
 from poseopt.path import ReferencePath
 from poseopt.scenario import SMPPOSettings
@@ -67,16 +67,19 @@ class ScaledTiming:
         # The plan is at the path's end (and so its TCP at rest) a quarter horizon before its own end:
         # the rest can be required from the horizon's end on without asking for a sudden stop.
         settled = s_plan[-max(1, nlp.N // 4):] >= length - END_TOL
-        arrives = bool(settled.all()) or x[self.i_s] >= length - END_TOL
+        arrives = self.rest_from is not None or bool(settled.all()) or x[self.i_s] >= length - END_TOL
         remaining = -1.0 if arrives else (length - s_end) / settings.feed_max  # path time left, at least
         progress = settings.progress_weight
         if progress is None:  # what a metre of the rest of the path costs, at least: the holding
             # power at the highest feed, or the loss per metre so far if that is more
             progress = max(self.holding_power(x[: nlp.n]) / settings.feed_max,
                            self.loss / self.travelled if self.travelled > MIN_TRAVEL else 0.0)
-        p = nlp.parameters(x, None, remaining, u_prev, progress)
         if arrives and self.rest_from is None:  # from now on: at the end and at rest by this time
             self.rest_from = t0 + nlp.N * settings.h
+        # Once the end time is fixed, the feed reward has bought what it can (finishing sooner) and
+        # would only distort the rest: for a fixed distance in a fixed time, the integral of sd^2
+        # is largest for stop-and-go (seen: a stop, then a dash at the highest feed to the end).
+        p = nlp.parameters(x, None, remaining, u_prev, progress, feed_reward=self.rest_from is None)
         rest_from = np.inf if self.rest_from is None else self.rest_from
         lbx, ubx = nlp.bounds(t0, rest_from)
         if self.rest_from is not None:
@@ -94,11 +97,19 @@ class ScaledTiming:
         return True
 
     def _at_the_end(self, bound: np.ndarray, t0: float) -> np.ndarray:
-        """s = L at the interval boundaries from ``rest_from`` on (``bounds`` sets qd = sd = 0 there)."""
+        """s = L at the interval boundaries from ``rest_from`` on (``bounds`` sets qd = sd = 0 there),
+        and in the intervals that start at or after it, s = L, sd = 0 and sdd = 0 at every point:
+        free there, s <= L, sd >= 0, s_j >= s_{j-1} and s' = sd would all be active at once (more
+        active constraints than variables: IPOPT then took seconds per step)."""
         nlp = self.nlp
         xs, us = nlp.unpack(bound)
-        at_end = nlp.collocation_times(t0)[:, -1] >= self.rest_from - 1e-12
+        times = nlp.collocation_times(t0)
+        at_end = times[:, -1] >= self.rest_from - 1e-12
         xs[at_end, -1, self.i_s] = self.path.length
+        after = t0 + np.arange(nlp.N) * self.settings.h >= self.rest_from - 1e-12  # interval starts
+        xs[after, :, self.i_s] = self.path.length
+        xs[after, :, self.i_s + 1] = 0.0
+        us[after, :, nlp.n] = 0.0
         return nlp.pack(xs, us)
 
     def cold_guess(self, terms: IKTerms, x: np.ndarray, t0: float) -> np.ndarray:
@@ -112,6 +123,10 @@ class ScaledTiming:
         xs = np.concatenate([q, qd, s[:, :, None], sd[:, :, None]], axis=2)
         tau = holding_torques(nlp, q)
         return nlp.pack(xs, np.concatenate([tau, np.zeros(tau.shape[:2] + (1,))], axis=2))
+
+    def extend(self, terms: IKTerms, plan: np.ndarray, t0: float) -> np.ndarray:
+        """The shifted plan with its new last interval moved on along the path at the feed."""
+        return extend_last_interval(self.nlp, terms, plan, lambda xs: self.path.position(xs[:, self.i_s]))
 
     def applied(self, states: np.ndarray, controls: np.ndarray, t: float) -> str:
         """Keep the loss per metre of path so far (the progress weight), and stop a stalled run."""
