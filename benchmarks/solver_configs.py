@@ -23,14 +23,15 @@ from poseopt.methods.receding import FixedTiming, run_receding
 from poseopt.methods.smppo import ScaledTiming
 
 CONFIGS: dict[str, dict] = {
-    "default": {},  # warm starts: monotone barrier from mu 1e-6
-    "adaptive-mu": {"warm_mu_strategy": "adaptive"},  # the default until 2026-12-13
+    "default": {},  # warm starts: IPOPT's adaptive barrier update from mu 1e-6
+    "monotone-mu": {"warm_mu_strategy": "monotone"},  # 0.6x on C's first steps; see docs/performance.md
     "extend-shift": {"shift": "extend"},  # a scenario setting, not an IPOPT option
-    "adaptive-mu1e-4": {"warm_mu_strategy": "adaptive", "warm_mu_init": 1e-4},
-    "adaptive-mu1e-8": {"warm_mu_strategy": "adaptive", "warm_mu_init": 1e-8},
-    "monotone-mu1e-4": {"warm_mu_init": 1e-4},
-    "monotone-mu1e-5": {"warm_mu_init": 1e-5},
-    "monotone-mu1e-5+tol1e-4": {"warm_mu_init": 1e-5, "tol": 1e-4, "constr_viol_tol": 1e-6},
+    "adaptive-mu1e-4": {"warm_mu_init": 1e-4},
+    "adaptive-mu1e-8": {"warm_mu_init": 1e-8},
+    "monotone-mu1e-4": {"warm_mu_strategy": "monotone", "warm_mu_init": 1e-4},
+    "monotone-mu1e-5": {"warm_mu_strategy": "monotone", "warm_mu_init": 1e-5},
+    "monotone-mu1e-5+tol1e-4": {"warm_mu_strategy": "monotone", "warm_mu_init": 1e-5, "tol": 1e-4,
+                                "constr_viol_tol": 1e-6},
     "bound-push1e-6": {"warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6},
     "tol1e-4": {"tol": 1e-4, "constr_viol_tol": 1e-6},
     "no-mumps-scaling": {"mumps_permuting_scaling": 0, "mumps_scaling": 0},

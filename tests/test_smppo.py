@@ -12,6 +12,7 @@ import pytest
 import poseopt
 from poseopt.cli import main
 from poseopt.feasibility import start_pose
+from poseopt.methods.ik import IKTerms
 
 smppo_module = importlib.import_module("poseopt.methods.smppo")
 mppo_module = importlib.import_module("poseopt.methods.mppo")
@@ -151,3 +152,22 @@ def test_without_a_reward_for_progress_the_robot_stops_and_it_is_said(short, tmp
 
     s = json.loads((out / "summary.json").read_text())
     assert s["path_end_s"] is None and s["status"] == "degraded"
+
+
+def test_a_plan_within_a_tenth_of_a_millimetre_of_the_end_fixes_the_end_time(short):
+    """The progress term's pull on the last micrometres is below IPOPT's tolerance (a reference
+    run crept the last 40 um in 3 s): a plan within ARRIVE_TOL of L for the last quarter of its
+    horizon has arrived, and from the end time on the bounds ask for s = L exactly."""
+    nlp = mppo_module.build_horizon_nlp(short.robot, short.drives, short.smppo, short.path)
+    n, length = nlp.n, short.path.length
+    x = np.concatenate([start_pose(short, short.robot), np.zeros(n), [length - 0.01, 0.05]])
+    guess = smppo_module.ScaledTiming(nlp, short.path, short.smppo).cold_guess(IKTerms(short.robot), x, 0.0)
+    xs, us = nlp.unpack(guess)
+    for gap, fixed in ((0.5 * smppo_module.ARRIVE_TOL, True), (2 * smppo_module.ARRIVE_TOL, False)):
+        task = smppo_module.ScaledTiming(nlp, short.path, short.smppo)
+        xs[:, :, 2 * n] = np.minimum(xs[:, :, 2 * n], length - gap)
+        _, lbx, _ = task.step(x, 0.0, np.zeros(n + 1), nlp.pack(xs, us))
+        assert (task.rest_from is not None) == fixed
+        if fixed:
+            assert task.rest_from == pytest.approx(nlp.N * short.smppo.h)
+            assert nlp.unpack(lbx)[0][-1, -1, 2 * n] == length  # s = L exactly at the end time

@@ -71,7 +71,7 @@ class MPPOSettings:
     cold_max_iter: int = 3000  # IPOPT iterations for a cold start (the first step, retries)
     cold_max_time: float = 300.0  # [s] wall time for a cold start
     shift: str = "repeat"  # warm start's new last interval: "repeat" the one before | "extend" (moved on, on the path)
-    warm_mu_strategy: str = "monotone"  # IPOPT's barrier update on warm starts: "monotone" | "adaptive"
+    warm_mu_strategy: str = "adaptive"  # IPOPT's barrier update on warm starts: "adaptive" | "monotone" (docs/performance.md)
     warm_mu_init: float = 1e-6  # IPOPT's first barrier parameter on warm starts
 
 

@@ -14,13 +14,15 @@ terminal cost therefore values the path left after the horizon: each metre of it
 the holding power for the time it takes at the highest feed, P_hold(q) / feed_max [J/m], or the
 drive losses per metre of path so far where that is more (or the scenario's ``progress_weight``).
 A run whose feed stays below 1 mm/s for ``stall_time`` seconds short of the end is stopped and
-says so (status "degraded", ``stopped``).  Once the plan reaches the path's end, the terminal credit and
-hold time end as in C; once a plan is at the end a quarter horizon before its own end (its TCP
-then at rest, since s <= L and sd >= 0), the end of that horizon becomes a fixed terminal time: from it on,
+says so (status "degraded", ``stopped``).  Once a plan is at the end (within ARRIVE_TOL) for the
+last quarter of its horizon, the end of that horizon becomes a fixed terminal time: from it on,
 s = L and every joint at rest at the interval boundaries (a plan that meets it still meets it
 shifted; rest bounds at an arrival time predicted anew at each step were seen to stop the robot
 short of the end, and rest required only at the receding horizon's end let the nullspace motion
-go on for ever).
+go on for ever).  From then on (docs/method-d.md, "The end phase"): the terminal credit and
+hold time end for good, as in C's last horizons; the feed is no longer rewarded (for a fixed
+distance in a fixed time the reward only favours stop-and-go); and s, sd and sdd are fixed in
+the intervals after the end time (left free, their bounds and s' = sd are all active at once).
 The duration is a result: the run ends when the path is done and the robot at rest.
 """
 from __future__ import annotations
@@ -38,6 +40,9 @@ from poseopt.scenario import SMPPOSettings
 from poseopt.trajectory import CollocationTrajectory
 
 END_TOL = 1e-6  # [m] s within this of L counts as the path's end
+ARRIVE_TOL = 1e-4  # [m] a plan this close to L for the last quarter of its horizon has arrived: the end
+# time is fixed (and the bounds then close the gap). The progress term's pull on the last micrometres
+# is below IPOPT's tolerance: on the reference a plan crept the last 40 um in 3 s and never got within END_TOL
 STALL_FEED = 1e-3  # [m/s] a feed below this for stall_time seconds, short of the end, is a stall
 MIN_TRAVEL = 0.05  # [m] the loss per metre so far counts from this much path on
 
@@ -66,7 +71,7 @@ class ScaledTiming:
         s_end = s_plan[-1]
         # The plan is at the path's end (and so its TCP at rest) a quarter horizon before its own end:
         # the rest can be required from the horizon's end on without asking for a sudden stop.
-        settled = s_plan[-max(1, nlp.N // 4):] >= length - END_TOL
+        settled = s_plan[-max(1, nlp.N // 4):] >= length - ARRIVE_TOL
         arrives = self.rest_from is not None or bool(settled.all()) or x[self.i_s] >= length - END_TOL
         remaining = -1.0 if arrives else (length - s_end) / settings.feed_max  # path time left, at least
         progress = settings.progress_weight
