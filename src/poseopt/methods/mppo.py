@@ -140,13 +140,11 @@ class HorizonNLP:
         return t0 + (k + self.colloc.tau[None, 1:]) * self.settings.h
 
     def parameters(self, x0: np.ndarray, references: np.ndarray | None, remaining: float, tau_prev: np.ndarray,
-                   progress: float = 0.0, credit: bool | None = None, feed_reward: bool = True) -> np.ndarray:
+                   progress: float = 0.0, feed_reward: bool = True) -> np.ndarray:
         """Parameter vector: x0, the references p(s(t_k,j)) (N, d, 2; none when time-scaled), hold
         time, credit, last control, and (time-scaled) the progress weight [J/m] and whether the
-        feed is rewarded.
-
-        The stored-energy credit is on while the task goes on past the horizon (remaining > 0),
-        unless ``credit`` says otherwise.
+        feed is rewarded.  The stored-energy credit is on while the task goes on past the
+        horizon (remaining > 0).
 
         The terminal pose's holding power counts for the path time remaining after the horizon,
         or at most ``terminal_hold_time`` when that is set (the time the robot would need to
@@ -157,8 +155,7 @@ class HorizonNLP:
             hold = min(hold, self.settings.terminal_hold_time)
         refs = [] if references is None else np.ravel(references)
         extra = [progress, float(feed_reward)] if self.n_extra else []
-        on = remaining > 0.0 if credit is None else credit
-        return np.concatenate([x0, refs, [hold, float(on)], tau_prev, extra])
+        return np.concatenate([x0, refs, [hold, float(remaining > 0.0)], tau_prev, extra])
 
     def bounds(self, t0: float, rest_from: float) -> tuple[np.ndarray, np.ndarray]:
         """lbx, ubx: joint ranges, speeds and efforts; qd = 0 at interval ends later than ``rest_from``.

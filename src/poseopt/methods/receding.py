@@ -72,12 +72,14 @@ def ik_states(nlp: HorizonNLP, terms: IKTerms, x0: np.ndarray, references: np.nd
 def extend_last_interval(nlp: HorizonNLP, terms: IKTerms, plan: np.ndarray, targets) -> np.ndarray:
     """Fill the shifted plan's last interval (a copy of the one before it) with a guess on the path.
 
-    The copy stands still while the reference moves on by one interval (4.7 mm at the reference
-    feed): IPOPT started every warm step with that servo residual and spent most of its ~23
-    iterations on short steps shrinking it.  Instead, each collocation point of the new interval
-    moves on from the interval's start at its velocity, and is then pulled onto its reference
-    by pseudo-inverse IK (velocities kept).  ``targets(xs)`` gives the (d, 2) references of the
-    last interval from the extrapolated states xs (d, nx) (the task's; sMPPO's depend on s).
+    ``shift = "extend"`` (not the default).  The copy stands still while the reference moves on
+    by one interval (4.7 mm at the reference feed), the largest residual a warm step starts
+    from.  Here each collocation point of the new interval moves on from the interval's start at
+    its velocity and is pulled onto its reference by IK within the joint ranges, with the torques
+    of that motion.  Measured: the residual drops from 4.66 to 0.17 (scaled), but a step takes
+    about 9 more IPOPT iterations, since the shifted multipliers no longer fit the guess
+    (docs/performance.md).  ``targets(xs)`` gives the (d, 2) references of the last interval from
+    the extrapolated states xs (d, nx) (the task's; sMPPO's depend on s).
     """
     xs, us = nlp.unpack(np.array(plan, float))  # a copy: unpack's blocks are views
     n, h = nlp.n, nlp.settings.h
