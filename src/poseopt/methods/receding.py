@@ -87,13 +87,13 @@ def extend_last_interval(nlp: HorizonNLP, terms: IKTerms, plan: np.ndarray, targ
     tau = nlp.colloc.tau[1:]
     new = np.tile(start, (nlp.d, 1))
     new[:, :n] = start[:n] + np.outer(tau * h, start[n:2 * n])
-    new = extend_extra(nlp, new, start, tau * h)
+    new = _extend_path_state(nlp, new, start, tau * h)
     robot = nlp.robot
     for j, target in enumerate(targets(new)):
         new[j, :n] = _bounded_pose(terms, robot, new[j, :n], target)
     new[:, n:2 * n] = np.clip(new[:, n:2 * n], -robot.max_speed, robot.max_speed)
-    # the torques that keep these velocities (qdd = 0): tau = c(q, qd) - g(q), eq. (5.1)
-    tau = np.array([np.asarray(robot.coriolis(x[:n], x[n:2 * n]) - robot.gravity(x[:n])).ravel() for x in new])
+    # the torques that keep these velocities (qdd = 0): tau = c(q, qd) - g(q), eq. (2.1)
+    tau = robot.inverse_dynamics(new[:, :n], new[:, n:2 * n], np.zeros((nlp.d, n)))
     us[-1, :, :n] = np.clip(tau[nlp.d - nlp.n_torques:], -robot.max_effort, robot.max_effort)
     xs[-1] = new
     return nlp.pack(xs, us)
@@ -116,7 +116,7 @@ def _bounded_pose(terms: IKTerms, robot, q: np.ndarray, target: np.ndarray, iter
     return q
 
 
-def extend_extra(nlp: HorizonNLP, new: np.ndarray, start: np.ndarray, dt: np.ndarray) -> np.ndarray:
+def _extend_path_state(nlp: HorizonNLP, new: np.ndarray, start: np.ndarray, dt: np.ndarray) -> np.ndarray:
     """sMPPO's s and sd moved on at the feed (s at most L, the feed 0 there)."""
     if not nlp.n_extra:
         return new
