@@ -227,7 +227,10 @@ def test_offline_optimum_is_no_worse_than_the_receding_horizon(short, capsys, tm
     import json
     s = json.loads((tmp_path / "full" / "summary.json").read_text())
     assert s["horizon"] == "full" and s["solver_status"] == {"Solve_Succeeded": 1}
-    assert s["energy_full_J"] <= s["energy_mpc_J"] + 1e-3 and s["E_mpc_over_E_full"] >= 1.0 - 1e-6
+    assert s["energy_full_J"] <= s["energy_mpc_J"] + 1e-3 and s["E_mpc_minus_E_full_J"] >= -1e-3
+    if s["energy_full_J"] > 0.0:
+        assert s["E_mpc_over_E_full"] >= 1.0 - 1e-6
+    assert s["status"] == "ok" and s["path_end_s"] == pytest.approx(short.timing.duration)  # not "path not done"
     assert s["energy_J"] == pytest.approx(s["energy_full_J"])
     assert s["max_error_m"] < 1e-8 and s["at_rest"]
 
@@ -273,3 +276,76 @@ def test_extended_shift_puts_the_new_last_interval_on_the_path(short, formulatio
     last = slice(-nlp.per_interval, None)  # the new interval's variables
     extended = task.extend(terms, plan, t0)[last]
     assert np.all(extended >= lbx[last] - 1e-12) and np.all(extended <= ubx[last] + 1e-12)
+
+
+def test_after_the_tasks_end_only_the_losses_count(short, rng):
+    """Intervals after the task's end (rest at both their boundaries) count P_loss only:
+    f(after_end = e_k) - f(0) is minus the Radau quadrature of P_mech over interval k.  With P_w
+    there, a plan could still earn by creeping lower between rest boundaries (seen on the
+    reference end: 10 J over a horizon, and steps near the end time failing)."""
+    from poseopt.methods.mppo import COST_SCALE
+    from poseopt.methods.ik import IKTerms
+
+    settings = dataclasses.replace(short.mppo, torque_smoothing=0.0, terminal_cost="none")
+    nlp = build_horizon_nlp(short.robot, short.drives, settings)
+    f = ca.Function("f", [nlp.x, nlp.p], [nlp.f / COST_SCALE])
+    x = rng.uniform(-0.5, 0.5, nlp.x.numel())
+    task = FixedTiming(nlp, short.path, short.timing)
+    q0 = start_pose(short, short.robot)
+    p0 = task.step(np.concatenate([q0, np.zeros(short.robot.n)]), 0.0, np.zeros(short.robot.n), None)[0]
+    xs, us = nlp.unpack(x)
+    n, k = nlp.n, 3
+    mech = sum(settings.h * nlp.colloc.B[j] * float(short.drives.power(us[k, j], xs[k, j, n:2 * n])[2])
+               for j in range(nlp.d))
+    after = 2 * n + 2 * nlp.N * nlp.d + 2 + n  # x0, references, hold, credit, last control: then after_end
+    assert np.all(p0[after: after + nlp.N] == 0.0)
+    p1 = p0.copy()
+    p1[after + k] = 1.0
+    assert float(f(x, p1) - f(x, p0)) == pytest.approx(-mech, rel=1e-9, abs=1e-9)
+    # One horizon from rest at the path's end, the task ending two intervals later.
+    sc_end = short.timing.duration
+    q_end = poseopt.run(short, "ik").trajectory.q[-1]  # rail and arm; the hexapod centred
+    x_end = np.concatenate([q_end, np.zeros(short.robot.n - len(q_end) + n)])
+    nlp = build_horizon_nlp(short.robot, short.drives, short.mppo)
+    task = FixedTiming(nlp, short.path, short.timing)
+    task.rest_from = sc_end + 2 * short.mppo.h
+    u = task.rest_control(x_end)
+    p, lbx, ubx = task.step(x_end, sc_end, u, None)
+    assert nlp.after_end(sc_end, task.rest_from).tolist() == [0, 0] + [1] * (nlp.N - 2)
+    solver, terms = IpoptSolver(nlp), IKTerms(short.robot)
+    V = lambda q: float(short.robot.potential_energy(q))  # noqa: E731
+    drop = {}
+    for label, params in [("losses", p), ("P_w", nlp.parameters(x_end, task._references(sc_end), -1.0, u))]:
+        sol = solver.solve(task.cold_guess(terms, x_end, sc_end), params, lbx, ubx)
+        assert sol.success
+        plan = nlp.unpack(sol.x)[0]
+        drop[label] = V(plan[-1, -1, :n]) - V(plan[1, -1, :n])  # potential energy change after the end
+    assert drop["P_w"] < -10.0  # the loophole: creeping lower between rest boundaries
+    assert abs(drop["losses"]) < 1.0
+
+
+def test_with_the_end_credit_ending_low_earns_nothing(short):
+    """``end_credit = "stored"``: what is stored at the task's end counts as recovered, so the last
+    horizons minimise E - dV.  One horizon from rest at the path's end, the task ending two
+    intervals later: without the credit the plan drops the arm to regenerate before the rest
+    time (E counts it); with it, it does not."""
+    from poseopt.methods.ik import IKTerms
+
+    q_end = poseopt.run(short, "ik").trajectory.q[-1]  # rail and arm; the hexapod centred
+    n = short.robot.n
+    x_end = np.concatenate([q_end, np.zeros(n - len(q_end) + n)])
+    t_end = short.timing.duration
+    V = lambda q: float(short.robot.potential_energy(q))  # noqa: E731
+    ends = {}
+    for credit in ("none", "stored"):
+        nlp = build_horizon_nlp(short.robot, short.drives, dataclasses.replace(short.mppo, end_credit=credit))
+        task = FixedTiming(nlp, short.path, short.timing)
+        task.rest_from = t_end + 2 * short.mppo.h
+        p, lbx, ubx = task.step(x_end, t_end, task.rest_control(x_end), None)
+        credit_on, after = p[2 * n + 2 * nlp.N * nlp.d + 1], p[2 * n + 2 * nlp.N * nlp.d + 2 + n:]
+        assert credit_on == (credit == "stored") and after.any() == (credit == "none")
+        sol = IpoptSolver(nlp).solve(task.cold_guess(IKTerms(short.robot), x_end, t_end), p, lbx, ubx)
+        assert sol.success, (credit, sol.status)
+        ends[credit] = V(nlp.unpack(sol.x)[0][1, -1, :n]) - V(x_end[:n])  # dV up to the rest time
+    assert ends["none"] < -50.0  # regenerating: the arm dropped within 0.1 s
+    assert ends["stored"] > -5.0

@@ -48,6 +48,22 @@ def test_casadi_spline_matches_scipy(path):
     assert np.allclose(got, path.position(s), atol=1e-12)
 
 
+def test_casadi_spline_goes_on_along_the_end_tangents(path):
+    """Outside [0, L] p(s) continues along the end tangents, so p and dp/ds are continuous at
+    both ends (a clamp's derivative jumps to zero at L, which broke sMPPO's end phase)."""
+    import casadi as ca
+
+    s = ca.MX.sym("s")
+    dp = ca.Function("dp", [s], [ca.jacobian(path.casadi(s), s)])
+    for end, sign in ((0.0, -1.0), (path.length, 1.0)):
+        for eps in (1e-9, 1e-4):
+            outside, inside = end + sign * eps, end - sign * eps
+            assert np.allclose(np.asarray(dp(outside)).ravel(), path.tangent(end), atol=1e-6)
+            assert np.allclose(np.asarray(dp(inside)).ravel(), path.tangent(end), atol=1e-3)
+            expected = path.position(end) + sign * eps * path.tangent(end)
+            assert np.allclose(np.asarray(path.casadi(outside)).ravel(), expected, atol=1e-15 + 1e-9 * eps)
+
+
 def test_circle_is_a_circle(path):
     """The last 2.51 m are the circle of radius 0.4 about P1."""
     s = np.linspace(path.length - 2 * np.pi * 0.4 + 0.05, path.length - 0.05, 500)

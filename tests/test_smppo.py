@@ -90,25 +90,53 @@ def test_cost_rewards_the_feed_not_the_position(short):
     assert np.allclose(g[:, :, i_s + 1], 0.0, atol=1e-12)
 
 
-def test_after_the_fixed_end_time_the_path_variables_are_fixed(short):
-    """From the terminal time on, s = L and sd = sdd = 0 at every point of the intervals that start
-    there (left free, s <= L, sd >= 0, s_j >= s_{j-1} and s' = sd would all be active at once);
-    the interval that ends there has s = L and sd = 0 at its end only."""
+def _path_bounds_after(nlp, task, lbx, ubx, first, length):
+    """The end-phase bounds from interval ``first`` on: s = L and sd = 0 at the boundary before it,
+    sdd = 0 in it and after it, s <= L, sd >= 0 and s_j >= s_{j-1} let go there."""
+    n = nlp.n
+    (lo, lo_u), (hi, hi_u) = nlp.unpack(lbx), nlp.unpack(ubx)
+    if first > 0:
+        assert lo[first - 1, -1, 2 * n] == hi[first - 1, -1, 2 * n] == length
+        assert lo[first - 1, -1, 2 * n + 1] == hi[first - 1, -1, 2 * n + 1] == 0.0
+        assert lo[first - 1, 0, 2 * n] == 0.0 and np.isinf(hi_u[first - 1, 0, n])  # its interior free
+    assert np.all(lo_u[first:, :, n] == 0.0) and np.all(hi_u[first:, :, n] == 0.0)
+    assert np.all(hi[first:, :, 2 * n] > length) and np.all(lo[first:, :, 2 * n + 1] < 0.0)
+    assert np.all(lo[:max(first - 1, 0), :, 2 * n] == 0.0)
+    assert np.all(hi[:max(first - 1, 0), :, 2 * n + 1] == task.settings.feed_max)
+    assert task._path_done(0.0).tolist() == [0.0] * first + [1.0] * (nlp.N - first)
+
+
+def test_after_the_fixed_end_time_the_path_stays_at_its_end(short):
+    """From the terminal time on, s = L and sd = 0 at its boundary and sdd = 0 after it: s = L
+    and sd = 0 then follow from the collocation equations.  (Left free, s <= L, sd >= 0,
+    s_j >= s_{j-1} and s' = sd would all be active at once; fixed by bounds, s' = sd and
+    sd' = sdd would be equations in fixed variables only: "too few degrees of freedom".)"""
     nlp = mppo_module.build_horizon_nlp(short.robot, short.drives, short.smppo, short.path)
     task = smppo_module.ScaledTiming(nlp, short.path, short.smppo)
-    h, big_n, n = short.smppo.h, nlp.N, nlp.n
+    h, n = short.smppo.h, nlp.n
     task.rest_from = 5 * h  # boundary of interval 4; intervals 5.. start at or after it
     x = np.concatenate([start_pose(short, short.robot), np.zeros(n), [0.5 * short.path.length, 0.2]])
     _, lbx, ubx = task.step(x, 0.0, np.zeros(n + 1), None)
-    (lo, lo_u), (hi, hi_u) = nlp.unpack(lbx), nlp.unpack(ubx)
+    _path_bounds_after(nlp, task, lbx, ubx, 5, short.path.length)
+    assert nlp.N > 5
+
+
+def test_the_path_state_is_determined_where_the_path_is_done(short):
+    """With sdd = 0 from a boundary at s = L, sd = 0, the collocation equations have exactly one
+    solution for s and sd: s = L, sd = 0 (a square, regular subsystem: no bound is needed)."""
+    nlp = mppo_module.build_horizon_nlp(short.robot, short.drives, short.smppo, short.path)
+    d, col, h = nlp.d, nlp.colloc, short.smppo.h
+    # s' = sd, sd' = sdd = 0 at the d points of one interval, from (L, 0): unknowns s_1..d, sd_1..d
+    a = np.zeros((2 * d, 2 * d))
+    for j in range(1, d + 1):
+        for r in range(1, d + 1):
+            a[j - 1, r - 1] = col.C[r, j] / h
+            a[d + j - 1, d + r - 1] = col.C[r, j] / h
+        a[j - 1, d + j - 1] = -1.0
+    assert np.linalg.matrix_rank(a) == 2 * d
     length = short.path.length
-    assert np.all(lo[5:, :, 2 * n] == length) and np.all(hi[5:, :, 2 * n] == length)
-    assert np.all(lo[5:, :, 2 * n + 1] == 0.0) and np.all(hi[5:, :, 2 * n + 1] == 0.0)
-    assert np.all(lo_u[5:, :, n] == 0.0) and np.all(hi_u[5:, :, n] == 0.0)
-    assert lo[4, -1, 2 * n] == length and hi[4, -1, 2 * n + 1] == 0.0  # the boundary at rest_from
-    assert lo[4, 0, 2 * n] == 0.0 and np.isinf(hi_u[4, 0, n])  # its interior free
-    assert np.all(lo[:4, :, 2 * n] == 0.0) and np.all(hi[:4, :, 2 * n + 1] == short.smppo.feed_max)
-    assert big_n > 5
+    rhs = np.concatenate([-col.C[0, 1:] * length / h, np.zeros(d)])
+    assert np.allclose(np.linalg.solve(a, rhs), np.r_[np.full(d, length), np.zeros(d)])
 
 
 def test_a_path_left_at_full_feed_is_finished_without_stopping(tmp_path):
@@ -152,6 +180,28 @@ def test_without_a_reward_for_progress_the_robot_stops_and_it_is_said(short, tmp
 
     s = json.loads((out / "summary.json").read_text())
     assert s["path_end_s"] is None and s["status"] == "degraded"
+
+
+def test_once_the_path_is_done_the_path_stays_at_its_end_before_the_end_time(short):
+    """Between the path's end and the (later) end time the same end-phase bounds, from when the
+    path is done (seen on the reference: steps there failing and relaxing the end time); a state
+    just short of L gets one interval to close the gap first.  The joints stay free until then."""
+    nlp = mppo_module.build_horizon_nlp(short.robot, short.drives, short.smppo, short.path)
+    h, n, length = short.smppo.h, nlp.n, short.path.length
+    q = start_pose(short, short.robot)
+    for s0, sd0, first in ((length, 0.0, 0), (length - 0.5 * smppo_module.END_TOL, 1e-5, 1)):
+        task = smppo_module.ScaledTiming(nlp, short.path, short.smppo)
+        task.rest_from = 6 * h
+        x = np.concatenate([q, np.zeros(n), [s0, sd0]])
+        _, lbx, ubx = task.step(x, 0.0, np.zeros(n + 1), None)
+        assert task.done_from == pytest.approx(first * h)
+        _path_bounds_after(nlp, task, lbx, ubx, first, length)
+        hi = nlp.unpack(ubx)[0]
+        assert np.all(hi[:5, -1, n:2 * n] > 0.0) and np.all(hi[5, -1, n:2 * n] == 0.0)  # joints: rest at 6 h
+    task = smppo_module.ScaledTiming(nlp, short.path, short.smppo)  # not done: nothing fixed
+    task.step(np.concatenate([q, np.zeros(n), [length - 2 * smppo_module.END_TOL, 1e-5]]), 0.0,
+              np.zeros(n + 1), None)
+    assert task.done_from is None and not task._path_done(0.0).any()
 
 
 def test_a_plan_within_a_tenth_of_a_millimetre_of_the_end_fixes_the_end_time(short):

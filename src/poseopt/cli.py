@@ -103,9 +103,11 @@ def _run(args: argparse.Namespace) -> int:
     print(f"{args.method}: energy {s['energy_J']:.1f} J (loss {s['energy_loss_J']:.1f} J, mech {s['energy_mech_J']:.1f} J), "
           f"RMSE {s['rmse_m']:.2e} m, max dense error {s['max_error_dense_m']:.2e} m, "
           f"solved in {s['solve_time_s']:.2f} s -> {folder}")
-    if "E_mpc_over_E_full" in s:
+    if "energy_full_J" in s:
+        ratio = (f"E_mpc / E_full = {s['E_mpc_over_E_full']:.3f}" if s.get("E_mpc_over_E_full") is not None else
+                 f"E_mpc - E_full = {s['E_mpc_minus_E_full_J']:.1f} J (E_full <= 0: no ratio)")
         print(f"{args.method}: receding horizon {s['energy_mpc_J']:.1f} J, whole task as one NLP {s['energy_full_J']:.1f} J: "
-              f"E_mpc / E_full = {s['E_mpc_over_E_full']:.3f}")
+              f"{ratio}")
     return 0
 
 

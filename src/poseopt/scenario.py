@@ -62,6 +62,8 @@ class MPPOSettings:
     formulation: str = "collocated"  # "collocated" (a torque per collocation point) | "paper" (eq. 5.8-5.14)
     terminal_cost: str = "energy"  # "energy": holding power x hold time - stored energy; "stored"; "none"
     terminal_hold_time: float = 2.0  # [s] longest the terminal pose counts as held; 0: the remaining path time
+    end_credit: str = "none"  # energy stored at the task's end: "none" (E, the paper's objective) | "stored"
+    # (counted as recovered: the credit stays on to the end, the run minimises E - dV)
     torque_smoothing: float = 1e-3  # [J] weight of sum ((tau_next - tau) / max_effort)^2
     rest_after: float = 0.0  # [s] after the path's end, joints must be at rest from this delay on
     settle_limit: float = 2.0  # [s] longest the run may go on after the path's end to come to rest
@@ -142,6 +144,7 @@ def _mppo_settings(c: _Table, m: MPPOSettings, cls: type = MPPOSettings, **extra
         formulation=c.string("formulation", m.formulation, choices=("collocated", "paper")),
         terminal_cost=c.string("terminal_cost", m.terminal_cost, choices=("energy", "stored", "none")),
         terminal_hold_time=c.number("terminal_hold_time", m.terminal_hold_time, ge=0.0, unit="s"),
+        end_credit=c.string("end_credit", m.end_credit, choices=("none", "stored")),
         torque_smoothing=c.number("torque_smoothing", m.torque_smoothing, ge=0.0, unit="J"),
         rest_after=c.number("rest_after", m.rest_after, ge=0.0, unit="s"),
         settle_limit=c.number("settle_limit", m.settle_limit, ge=0.0, unit="s"),

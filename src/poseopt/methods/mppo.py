@@ -140,11 +140,15 @@ class HorizonNLP:
         return t0 + (k + self.colloc.tau[None, 1:]) * self.settings.h
 
     def parameters(self, x0: np.ndarray, references: np.ndarray | None, remaining: float, tau_prev: np.ndarray,
-                   progress: float = 0.0, feed_reward: bool = True) -> np.ndarray:
+                   progress: float = 0.0, feed_reward: bool = True,
+                   after_end: np.ndarray | None = None, path_done: np.ndarray | None = None) -> np.ndarray:
         """Parameter vector: x0, the references p(s(t_k,j)) (N, d, 2; none when time-scaled), hold
-        time, credit, last control, and (time-scaled) the progress weight [J/m] and whether the
-        feed is rewarded.  The stored-energy credit is on while the task goes on past the
-        horizon (remaining > 0).
+        time, credit, last control, which intervals lie after the task's end (``after_end``, see
+        :meth:`after_end`; none by default), and (time-scaled) the intervals in which the path is
+        done (``path_done``, (N,) 0/1: there s_j >= s_{j-1} is switched off, s = L and sd = 0 then
+        follow from sdd = 0), the progress weight [J/m] and whether the feed is rewarded.  The
+        stored-energy credit is on while the task goes on past the horizon (remaining > 0), or
+        always with ``end_credit = "stored"``.
 
         The terminal pose's holding power counts for the path time remaining after the horizon,
         or at most ``terminal_hold_time`` when that is set (the time the robot would need to
@@ -154,8 +158,27 @@ class HorizonNLP:
         if self.settings.terminal_hold_time > 0.0:
             hold = min(hold, self.settings.terminal_hold_time)
         refs = [] if references is None else np.ravel(references)
-        extra = [progress, float(feed_reward)] if self.n_extra else []
-        return np.concatenate([x0, refs, [hold, float(remaining > 0.0)], tau_prev, extra])
+        credit = remaining > 0.0
+        if self.settings.end_credit == "stored":  # what is stored at the task's end counts as recovered: the
+            # credit stays on, and after the end P_w counts (with the credit, creeping lower there earns nothing)
+            credit, after_end = True, None
+        after = np.zeros(self.N) if after_end is None else np.asarray(after_end, float)
+        extra = []
+        if self.n_extra:
+            done = np.zeros(self.N) if path_done is None else np.asarray(path_done, float)
+            extra = [*done, progress, float(feed_reward)]
+        return np.concatenate([x0, refs, [hold, float(credit)], tau_prev, after, extra])
+
+    def after_end(self, t0: float, rest_from: float) -> np.ndarray:
+        """(N,) 1 for the intervals that start at or after ``rest_from`` (at rest at both ends), else 0;
+        all 0 in the ``paper`` formulation, which gets no rest bounds (see :meth:`bounds`)."""
+        if self.settings.formulation == "paper":
+            return np.zeros(self.N)
+        return self.starting_from(t0, rest_from)
+
+    def starting_from(self, t0: float, time: float) -> np.ndarray:
+        """(N,) 1 for the intervals of the horizon from t0 that start at or after ``time``, else 0."""
+        return (t0 + np.arange(self.N) * self.settings.h >= time - 1e-12).astype(float)
 
     def bounds(self, t0: float, rest_from: float) -> tuple[np.ndarray, np.ndarray]:
         """lbx, ubx: joint ranges, speeds and efforts; qd = 0 at interval ends later than ``rest_from``.
@@ -206,8 +229,10 @@ def build_horizon_nlp(robot: Robot, drives: DriveModel, settings: MPPOSettings,
     remaining = ca.SX.sym("remaining")  # [s] how long the terminal pose counts as held (see parameters)
     credit = ca.SX.sym("credit")  # 1 while the task goes on past the horizon's end, else 0
     u_prev = ca.SX.sym("u_prev", nu)  # the control applied last, for the smoothing term
+    after_end = ca.SX.sym("after_end", big_n)  # 1 for an interval after the task's end (at rest at both ends)
     progress = ca.SX.sym("progress", n_extra)  # [J/m] what each metre of path left is worth (sMPPO)
     feed_on = ca.SX.sym("feed_on", n_extra)  # 1 while the feed is rewarded, 0 once the end time is fixed
+    path_done = ca.SX.sym("path_done", n_extra * big_n)  # 1 for an interval in which the path is done
     extra_scale = (PATH_ACCEL_SCALE,) if scaled_time else ()
     u_max = ca.DM(np.concatenate([robot.max_effort, extra_scale]))
     tau_max = ca.DM(robot.max_effort)
@@ -235,12 +260,18 @@ def build_horizon_nlp(robot: Robot, drives: DriveModel, settings: MPPOSettings,
             if scaled_time:  # s' = sd, sd' = sdd (eq. 6.2 for the timing law)
                 s_j, sd_j = nodes[j][2 * n], nodes[j][2 * n + 1]
                 dyn_s.append(ca.vertcat(x_dot[2 * n] - sd_j, (x_dot[2 * n + 1] - u_j[n]) / PATH_ACCEL_SCALE))
-                forward.append((s_j - nodes[j - 1][2 * n]) * SERVO_SCALE)  # s_j >= s_{j-1}: never back
+                # s_j >= s_{j-1}: never back; off (1 m of slack) once the path is done, where s = L
+                # follows from sdd = 0 and this would be an active constraint on a fixed value
+                forward.append((s_j - nodes[j - 1][2 * n] + path_done[k]) * SERVO_SCALE)
             if settings.formulation == "collocated" or j == d:
                 target = p_of_s(s_j) if scaled_time else refs[:, k * d + j - 1]  # eq. (6.3) / (5.10)
                 servo.append((robot.forward_kinematics(q_j) - target) * SERVO_SCALE)
-            p_w = power(tau_j, qd_j)[0]
+            p_w, _, p_mech = power(tau_j, qd_j)
             energy += h * b_w[j - 1] * p_w
+            # After the task's end only the losses count: there the robot holds at rest between
+            # interval boundaries, and with P_w it could still earn by creeping lower within each
+            # interval (seen: plans lowering the arm 10 J this way, while steps near the end failed)
+            cost += h * b_w[j - 1] * (p_w - after_end[k] * p_mech)
             if scaled_time:  # eq. (6.10), with the feed sd (see SMPPOSettings.feed_weight)
                 cost -= h * b_w[j - 1] * settings.feed_weight * feed_on * sd_j**2
         for u in us:  # control changes between consecutive control values, against chatter
@@ -261,8 +292,9 @@ def build_horizon_nlp(robot: Robot, drives: DriveModel, settings: MPPOSettings,
         terminal += remaining * holding
     if scaled_time:  # what the path left after the horizon is worth: progress is rewarded
         terminal += progress * (path.length - x_start[2 * n])
-    cost += energy + terminal
-    x_all, p_all = ca.vertcat(*w), ca.vertcat(x0, ca.vec(refs), remaining, credit, u_prev, progress, feed_on)
+    cost += terminal
+    x_all = ca.vertcat(*w)
+    p_all = ca.vertcat(x0, ca.vec(refs), remaining, credit, u_prev, after_end, path_done, progress, feed_on)
     return HorizonNLP(
         robot=robot, drives=drives, settings=settings, colloc=colloc,
         x=x_all, p=p_all, f=cost * COST_SCALE, g=ca.vertcat(*g),
@@ -419,6 +451,7 @@ def assemble(nlp: HorizonNLP, run, s_of_t, sd_of_t, method: str, solve_time: flo
         "energy_paper_fd_J": energy_fd,
         "formulation": nlp.settings.formulation,
         "terminal_cost": nlp.settings.terminal_cost,
+        "end_credit": nlp.settings.end_credit,
         "torque_smoothing": nlp.settings.torque_smoothing,
         "h_s": h, "horizon": nlp.N, "degree": d,
     }
@@ -461,7 +494,9 @@ def mppo_offline(robot: Robot, drives: DriveModel, path, timing, q0: np.ndarray,
     if mpc.info["status"] == "interrupted":
         return mpc
     steps = len(mpc.states)
-    full = build_horizon_nlp(robot, drives, dataclasses.replace(settings, horizon=steps, terminal_cost="none"))
+    # nothing after the task: no terminal cost, unless what is stored at its end counts (end_credit)
+    end = "stored" if settings.end_credit == "stored" else "none"
+    full = build_horizon_nlp(robot, drives, dataclasses.replace(settings, horizon=steps, terminal_cost=end))
     d, n = full.d, robot.n
     tau_rows = mpc.tau[1:].reshape(steps, d, n)
     guess = full.pack(mpc.states[:, 1:, :], tau_rows if full.n_torques == d else tau_rows[:, :1, :])
@@ -484,6 +519,7 @@ def mppo_offline(robot: Robot, drives: DriveModel, path, timing, q0: np.ndarray,
     run.step_seconds, run.iterations = [sol.seconds], [sol.iterations]
     run.at_rest = bool(np.all(np.abs(xs[-1, -1, n:]) < 1e-6))
     run.settle_time = mpc.info["settle_time_s"]
+    run.path_end_time = mpc.info["path_end_s"]  # the same timing law: done when the MPC run was
     if not sol.success:
         run.unconverged_steps = [0]
         run.fallback_steps = [0]
@@ -491,7 +527,9 @@ def mppo_offline(robot: Robot, drives: DriveModel, path, timing, q0: np.ndarray,
     e_mpc = float(mpc.weights @ drives.evaluate(mpc.tau, mpc.qd)["P_w"])
     e_full = float(trajectory.weights @ drives.evaluate(trajectory.tau, trajectory.qd)["P_w"])
     trajectory.info.update({
-        "horizon": "full", "energy_mpc_J": e_mpc, "energy_full_J": e_full, "E_mpc_over_E_full": e_mpc / e_full,
+        # the ratio only where it means something: E can be negative (a run that ends low)
+        "horizon": "full", "energy_mpc_J": e_mpc, "energy_full_J": e_full,
+        "E_mpc_over_E_full": e_mpc / e_full if e_full > 0.0 else None, "E_mpc_minus_E_full_J": e_mpc - e_full,
         "mpc_solver_status": mpc.info["solver_status"], "mpc_step_ms": mpc.info["step_ms"],
         "mpc_solve_time_s": mpc.info["solve_time_s"], "offline_solve_time_s": sol.seconds,
         "offline_iterations": sol.iterations,

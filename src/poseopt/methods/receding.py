@@ -183,7 +183,8 @@ class FixedTiming:
 
     def step(self, x: np.ndarray, t0: float, u_prev: np.ndarray, plan: np.ndarray | None):
         nlp, end = self.nlp, self.timing.duration
-        p = nlp.parameters(x, self._references(t0), end - (t0 + nlp.N * nlp.settings.h), u_prev)
+        p = nlp.parameters(x, self._references(t0), end - (t0 + nlp.N * nlp.settings.h), u_prev,
+                           after_end=nlp.after_end(t0, self.rest_from))
         lbx, ubx = nlp.bounds(t0, self.rest_from)
         return p, lbx, ubx
 

@@ -21,8 +21,10 @@ shifted; rest bounds at an arrival time predicted anew at each step were seen to
 short of the end, and rest required only at the receding horizon's end let the nullspace motion
 go on for ever).  From then on (docs/method-d.md, "The end phase"): the terminal credit and
 hold time end for good, as in C's last horizons; the feed is no longer rewarded (for a fixed
-distance in a fixed time the reward only favours stop-and-go); and s, sd and sdd are fixed in
-the intervals after the end time (left free, their bounds and s' = sd are all active at once).
+distance in a fixed time the reward only favours stop-and-go); after the end time only the
+losses count (as in C); and from the end time, or from when the path is done if earlier,
+s = L and sd = 0 follow from sdd = 0 (left free, their bounds and s' = sd are all active at
+once; fixed by bounds, the collocation equations of s are equations in fixed variables only).
 The duration is a result: the run ends when the path is done and the robot at rest.
 """
 from __future__ import annotations
@@ -43,6 +45,7 @@ END_TOL = 1e-6  # [m] s within this of L counts as the path's end
 ARRIVE_TOL = 1e-4  # [m] a plan this close to L for the last quarter of its horizon has arrived: the end
 # time is fixed (and the bounds then close the gap). The progress term's pull on the last micrometres
 # is below IPOPT's tolerance: on the reference a plan crept the last 40 um in 3 s and never got within END_TOL
+PATH_SLACK = 1e-3  # [m] s <= L + this where s = L follows from the collocation equations (the path holds its end point beyond L)
 STALL_FEED = 1e-3  # [m/s] a feed below this for stall_time seconds, short of the end, is a stall
 MIN_TRAVEL = 0.05  # [m] the loss per metre so far counts from this much path on
 
@@ -55,6 +58,7 @@ class ScaledTiming:
         self.max_steps = int(np.ceil(settings.max_duration / settings.h - 1e-9))
         self.i_s = 2 * nlp.n  # index of s in the state; sd follows it
         self.rest_from: float | None = None  # [s] the end and rest are required from this time on
+        self.done_from: float | None = None  # [s] the path is done (s = L) from this time on
         self.loss = 0.0  # [J] drive losses of the applied intervals
         self.travelled = 0.0  # [m] s reached
         self.slow_since: float | None = None  # [s] since when the feed has been below STALL_FEED
@@ -84,11 +88,16 @@ class ScaledTiming:
         # Once the end time is fixed, the feed reward has bought what it can (finishing sooner) and
         # would only distort the rest: for a fixed distance in a fixed time, the integral of sd^2
         # is largest for stop-and-go (seen: a stop, then a dash at the highest feed to the end).
-        p = nlp.parameters(x, None, remaining, u_prev, progress, feed_reward=self.rest_from is None)
+        if self.done_from is None and x[self.i_s] >= length - END_TOL:  # the path is done: s = L from
+            # now on (from this interval's end on if the state is not exactly there yet)
+            exact = x[self.i_s] == length and x[self.i_s + 1] == 0.0
+            self.done_from = t0 if exact else t0 + settings.h
         rest_from = np.inf if self.rest_from is None else self.rest_from
+        p = nlp.parameters(x, None, remaining, u_prev, progress, feed_reward=self.rest_from is None,
+                           after_end=nlp.after_end(t0, rest_from), path_done=self._path_done(t0))
         lbx, ubx = nlp.bounds(t0, rest_from)
-        if self.rest_from is not None:
-            lbx, ubx = self._at_the_end(lbx, t0), self._at_the_end(ubx, t0)
+        if self.rest_from is not None or self.done_from is not None:
+            lbx, ubx = self._at_the_end(lbx, ubx, t0)
         return p, lbx, ubx
 
     def relax(self, t0: float) -> bool:
@@ -101,21 +110,36 @@ class ScaledTiming:
         self.rest_from = min(settings.max_duration, self.rest_from + max(settings.h, 0.25 * self.nlp.N * settings.h))
         return True
 
-    def _at_the_end(self, bound: np.ndarray, t0: float) -> np.ndarray:
-        """s = L at the interval boundaries from ``rest_from`` on (``bounds`` sets qd = sd = 0 there),
-        and in the intervals that start at or after it, s = L, sd = 0 and sdd = 0 at every point:
-        free there, s <= L, sd >= 0, s_j >= s_{j-1} and s' = sd would all be active at once (more
-        active constraints than variables: IPOPT then took seconds per step)."""
-        nlp = self.nlp
-        xs, us = nlp.unpack(bound)
-        times = nlp.collocation_times(t0)
-        at_end = times[:, -1] >= self.rest_from - 1e-12
-        xs[at_end, -1, self.i_s] = self.path.length
-        after = t0 + np.arange(nlp.N) * self.settings.h >= self.rest_from - 1e-12  # interval starts
-        xs[after, :, self.i_s] = self.path.length
-        xs[after, :, self.i_s + 1] = 0.0
-        us[after, :, nlp.n] = 0.0
-        return nlp.pack(xs, us)
+    def _at_the_end(self, lbx: np.ndarray, ubx: np.ndarray, t0: float) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds from the end time (``rest_from``, where ``bounds`` sets qd = 0 at the interval
+        boundaries) or from when the path was done, if earlier: s = L and sd = 0 at the first
+        boundary at or after that time, and in the intervals that start there or later sdd = 0,
+        so that s = L and sd = 0 follow from the collocation equations, with s <= L, sd >= 0 and
+        s_j >= s_{j-1} (``path_done``) let go.  Each of the alternatives failed on the reference
+        end: left free, those bounds and s' = sd are all active at once (more active constraints
+        than variables: IPOPT took 5-36 s a step); fixed by bounds, s' = sd and sd' = sdd become
+        equations in fixed variables only, IPOPT finds "too few degrees of freedom", relaxes the
+        fixed bounds and hit the time cap in the steps between the path's end and the end time."""
+        nlp, n, length, end_from = self.nlp, self.nlp.n, self.path.length, self._end_from
+        (lo, lo_u), (hi, hi_u) = nlp.unpack(lbx), nlp.unpack(ubx)
+        after = nlp.starting_from(t0, end_from).astype(bool)
+        ends = nlp.collocation_times(t0)[:, -1]
+        first = ~after & (ends >= end_from - 1e-12)  # the interval that ends at the first boundary from then on
+        lo[first, -1, self.i_s] = hi[first, -1, self.i_s] = length
+        lo[first, -1, self.i_s + 1] = hi[first, -1, self.i_s + 1] = 0.0
+        lo_u[after, :, n] = hi_u[after, :, n] = 0.0
+        lo[after, :, self.i_s], hi[after, :, self.i_s] = 0.0, length + PATH_SLACK
+        lo[after, :, self.i_s + 1], hi[after, :, self.i_s + 1] = -self.settings.feed_max, self.settings.feed_max
+        return nlp.pack(lo, lo_u), nlp.pack(hi, hi_u)
+
+    @property
+    def _end_from(self) -> float:
+        """[s] from when s = L: the end time or when the path was done, whichever is earlier (inf: not yet)."""
+        return min(t for t in (self.rest_from, self.done_from, np.inf) if t is not None)
+
+    def _path_done(self, t0: float) -> np.ndarray:
+        """(N,) 1 for the intervals in which the path is done (see :meth:`_at_the_end`)."""
+        return self.nlp.starting_from(t0, self._end_from)
 
     def cold_guess(self, terms: IKTerms, x: np.ndarray, t0: float) -> np.ndarray:
         """IK along the path at a constant feed from the current s (half the highest feed from rest)."""

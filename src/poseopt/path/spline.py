@@ -85,14 +85,22 @@ class ReferencePath:
         """p(s) as a CasADi B-spline function (derivatives by CasADi), s in [0, L].
 
         Wrapped so that it is never inlined: CasADi's B-spline node has no SX form, and SX
-        expressions (the horizon NLP's) then call it as a function, with its derivatives.  s is
-        clamped to [0, L] as in :meth:`position` (the B-spline is zero outside its knots, and an
-        interior-point solver may step a hair past a bound it relaxes).
+        expressions (the horizon NLP's) then call it as a function, with its derivatives.
+        Outside [0, L] it goes on along the end tangents (the B-spline itself is zero outside its
+        knots): an interior-point solver may step a hair past a bound it relaxes, and where s = L
+        follows from the collocation equations (sMPPO's end) a clamp, whose derivative jumps to
+        zero at L, made IPOPT's dual infeasibility blow up to 1e7 and the steps fail.  Within
+        [0, L] it is :meth:`position`.
         """
         coeffs = np.asarray(self.spline.c, float).reshape(-1).tolist()
         spline = ca.Function.bspline("p_bspline", [list(self.spline.t)], coeffs, [int(self.spline.k)], 2)
         s = ca.MX.sym("s")
-        return ca.Function("p", [s], [spline(ca.fmin(ca.fmax(s, 0.0), self.length))], {"never_inline": True})
+        length = self.length
+        p0, t0 = ca.DM(self.position(0.0)), ca.DM(self.tangent(0.0))
+        p1, t1 = ca.DM(self.position(length)), ca.DM(self.tangent(length))
+        inside = spline(ca.fmin(ca.fmax(s, 0.0), length))
+        p = ca.if_else(s >= length, p1 + t1 * (s - length), ca.if_else(s <= 0.0, p0 + t0 * s, inside))
+        return ca.Function("p", [s], [p], {"never_inline": True})
 
 
 def _resample(by_chord: BSpline, u: np.ndarray, s_way: np.ndarray, parts: np.ndarray, k: int) -> BSpline:

@@ -181,10 +181,18 @@ def fig7_errors(results: Sequence[Result]) -> Figure:
         ev, info = result.evaluation, result.trajectory.info
         label = (f"{LABELS.get(result.method, result.method)}, {info.get('formulation', '')}, "
                  f"h = {1e3 * info.get('h_s', 0):.2f} ms: RMSE {ev.rmse_dense_m:.2e} m, max {ev.max_error_dense_m:.2e} m")
-        ax.semilogy(ev.t_dense, np.maximum(ev.error_dense, 1e-16), lw=0.6, label=label)
+        h = info.get("h_s")
+        if h:  # the error is ~0 at the collocation points: draw its largest value in each interval
+            k = np.floor(ev.t_dense / h + 1e-9).astype(int)
+            top = np.full(k.max() + 1, 0.0)
+            np.maximum.at(top, k, ev.error_dense)
+            ax.step(np.arange(len(top)) * h, np.maximum(top, 1e-16), where="post", lw=0.8, label=label)
+        else:
+            ax.plot(ev.t_dense, np.maximum(ev.error_dense, 1e-16), lw=0.6, label=label)
+    ax.set_yscale("log")
     ax.set_xlabel("t [s]")
-    ax.set_ylabel("e(t) = |p(s(t)) - h(q(t))| [m]")
-    ax.set_title("Tracking error between the collocation points (10 samples per interval)", fontsize=9)
+    ax.set_ylabel("max e(t) = |p(s(t)) - h(q(t))| [m]")
+    ax.set_title("Tracking error between the collocation points (largest of 10 samples per interval)", fontsize=9)
     ax.legend(fontsize=7, loc="lower right")
     ax.grid(alpha=0.3, which="both")
     return fig
