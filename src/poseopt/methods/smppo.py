@@ -85,14 +85,14 @@ class ScaledTiming:
                            self.loss / self.travelled if self.travelled > MIN_TRAVEL else 0.0)
         if arrives and self.rest_from is None:  # from now on: at the end and at rest by this time
             self.rest_from = t0 + nlp.N * settings.h
-        # Once the end time is fixed, the feed reward has bought what it can (finishing sooner) and
-        # would only distort the rest: for a fixed distance in a fixed time, the integral of sd^2
-        # is largest for stop-and-go (seen: a stop, then a dash at the highest feed to the end).
         if self.done_from is None and x[self.i_s] >= length - END_TOL:  # the path is done: s = L from
             # now on (from this interval's end on if the state is not exactly there yet)
             exact = x[self.i_s] == length and x[self.i_s + 1] == 0.0
             self.done_from = t0 if exact else t0 + settings.h
         rest_from = np.inf if self.rest_from is None else self.rest_from
+        # Once the end time is fixed, the feed reward has bought what it can (finishing sooner) and
+        # would only distort the rest: for a fixed distance in a fixed time, the integral of sd^2
+        # is largest for stop-and-go (seen: a stop, then a dash at the highest feed to the end).
         p = nlp.parameters(x, None, remaining, u_prev, progress, feed_reward=self.rest_from is None,
                            after_end=nlp.after_end(t0, rest_from), path_done=self._path_done(t0))
         lbx, ubx = nlp.bounds(t0, rest_from)

@@ -184,7 +184,7 @@ def fig7_errors(results: Sequence[Result]) -> Figure:
         h = info.get("h_s")
         if h:  # the error is ~0 at the collocation points: draw its largest value in each interval
             k = np.floor(ev.t_dense / h + 1e-9).astype(int)
-            top = np.full(k.max() + 1, 0.0)
+            top = np.zeros(k.max() + 1)
             np.maximum.at(top, k, ev.error_dense)
             ax.step(np.arange(len(top)) * h, np.maximum(top, 1e-16), where="post", lw=0.8, label=label)
         else:
