@@ -1,6 +1,7 @@
 """Receding-horizon step time of MPPO (C) and sMPPO (D) with different IPOPT configurations.
 
 usage: python benchmarks/solver_configs.py [--steps K] [--method mppo|smppo|both] [config ...]
+       python benchmarks/solver_configs.py --overhead [--method ...]
 
 Runs the first K steps (default 120, i.e. 3 s of the reference task: the start, its ramp and the
 first metres of the path) of the reference scenario with the spec's horizon (N_h = 65, n_c = 4),
@@ -14,6 +15,7 @@ import argparse
 import dataclasses
 import time
 
+import casadi as ca
 import numpy as np
 
 import poseopt
@@ -23,28 +25,29 @@ from poseopt.methods.receding import FixedTiming, run_receding
 from poseopt.methods.smppo import ScaledTiming
 
 CONFIGS: dict[str, dict] = {
-    "default": {},  # warm starts: IPOPT's adaptive barrier update from mu 1e-6
-    "monotone-mu": {"warm_mu_strategy": "monotone"},  # 0.6x on C's first steps; see docs/performance.md
+    "default": {},  # warm starts: IPOPT's monotone barrier update from mu 1e-6; tol 1e-5; perturb_always_cd
+    "adaptive-mu": {"warm_mu_strategy": "adaptive"},  # IPOPT's adaptive barrier update on warm starts
+    "plain": {"warm_mu_strategy": "adaptive", "kkt_regularization": "as-needed", "tol": 1e-6},  # as before the speed work
+    "tol1e-6": {"tol": 1e-6},
+    "tol1e-4": {"tol": 1e-4},
+    "mu1e-4": {"warm_mu_init": 1e-4},
+    "mu1e-7": {"warm_mu_init": 1e-7},
+    "acceptable": {"acceptable_tol": 1e-4, "acceptable_iter": 3},
+    "adaptive-probing": {"warm_mu_strategy": "adaptive", "mu_oracle": "probing"},
     "extend-shift": {"shift": "extend"},  # a scenario setting, not an IPOPT option
-    "adaptive-mu1e-4": {"warm_mu_init": 1e-4},
-    "adaptive-mu1e-8": {"warm_mu_init": 1e-8},
-    "monotone-mu1e-4": {"warm_mu_strategy": "monotone", "warm_mu_init": 1e-4},
-    "monotone-mu1e-5": {"warm_mu_strategy": "monotone", "warm_mu_init": 1e-5},
-    "monotone-mu1e-5+tol1e-4": {"warm_mu_strategy": "monotone", "warm_mu_init": 1e-5, "tol": 1e-4,
-                                "constr_viol_tol": 1e-6},
     "bound-push1e-6": {"warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6},
-    "tol1e-4": {"tol": 1e-4, "constr_viol_tol": 1e-6},
     "no-mumps-scaling": {"mumps_permuting_scaling": 0, "mumps_scaling": 0},
-    "tol1e-4+no-mumps-scaling": {"tol": 1e-4, "constr_viol_tol": 1e-6, "mumps_permuting_scaling": 0,
-                                 "mumps_scaling": 0},
     "limited-memory": {"hessian_approximation": "limited-memory"},
+    "casadi-derivatives": {"own_derivatives": False},  # CasADi derives f's and g's derivatives itself (no CSE)
 }
 
 
-SETTINGS = ("shift", "warm_mu_strategy", "warm_mu_init")  # keys of a configuration that are MPPO settings, not IPOPT options
+SETTINGS = ("shift", "warm_mu_strategy", "warm_mu_init", "kkt_regularization", "tol", "constr_viol_tol")  # keys of a configuration that are MPPO settings, not IPOPT options
 
 
-def measure(method: str, steps: int, options: dict) -> dict:
+def setup(method: str, options: dict):
+    """The reference scenario's horizon NLP, task and start state for ``method``, with the
+    configuration's MPPO settings; and the IPOPT options that are left."""
     sc = poseopt.load_scenario("paper")
     settings = {k: v for k, v in options.items() if k in SETTINGS}
     options = {k: v for k, v in options.items() if k not in SETTINGS}
@@ -60,24 +63,99 @@ def measure(method: str, steps: int, options: dict) -> dict:
         nlp = build_horizon_nlp(robot, sc.drives, sc.smppo, sc.path)
         task = ScaledTiming(nlp, sc.path, sc.smppo)
         x0 = np.concatenate([q0, np.zeros(robot.n), [0.0, 0.0]])
+    return nlp, task, x0, options
+
+
+def measure(method: str, steps: int, options: dict) -> dict:
+    own = options.get("own_derivatives", True)
+    nlp, task, x0, options = setup(method, {k: v for k, v in options.items() if k != "own_derivatives"})
+    robot = nlp.robot
     task.max_steps = steps
-    solver = IpoptSolver(nlp, options)
+    solver = IpoptSolver(nlp, options, own_derivatives=own)
+    solves = []  # every solve's (seconds, iterations, time in the NLP's functions), the cold first one aside
+    plain = solver.solve
+
+    def recorded(*args, **kwargs):
+        sol = plain(*args, **kwargs)
+        solves.append((sol.seconds, sol.iterations, sum(sol.stats.values())))
+        return sol
+
+    solver.solve = recorded
     started = time.perf_counter()
     run = run_receding(nlp, solver, task, x0, label=method)
     total = time.perf_counter() - started
     ms = 1e3 * np.array(run.step_seconds[1:])  # the cold first step aside
+    seconds, iters, functions = (np.array(v, float) for v in zip(*solves[1:]))
     return {"median": float(np.median(ms)), "p95": float(np.percentile(ms, 95)), "energy": float(sum(run.applied_energy)),
             "total": total, "status": dict(run.status), "iterations": float(np.median(run.iterations[1:])),
+            # per IPOPT iteration: all of it, and the part spent evaluating f, g and their derivatives
+            "ms_per_iteration": 1e3 * float(np.median(seconds / np.maximum(iters, 1))),
+            "function_share": float(np.median(functions / seconds)),
             "s_end": float(run.states[-1][-1][2 * robot.n]) if method == "smppo" else None}
+
+
+def overhead(method: str, steps: int, sample: int = 10) -> None:
+    """Where a warm step's time goes: the first ``steps`` steps with the default configuration,
+    then ``sample`` of their warm NLPs solved again with IPOPT stopped after 1 and after 2
+    iterations (the difference is one iteration; what 1 iteration costs beyond it is the fixed
+    cost of a solve: IPOPT's set-up and MUMPS' symbolic analysis), and the NLP's functions
+    (f, grad f, g, its Jacobian, the Lagrangian's Hessian) evaluated on their own."""
+    nlp, task, x0, options = setup(method, {})
+    task.max_steps = steps
+    solver = IpoptSolver(nlp)
+    warm = []
+    plain = solver.solve
+
+    def recorded(guess, p, lbx, ubx, lam_x=None, lam_g=None):
+        if lam_x is not None:
+            warm.append((guess, p, lbx, ubx, lam_x, lam_g))
+        return plain(guess, p, lbx, ubx, lam_x, lam_g)
+
+    solver.solve = recorded
+    run = run_receding(nlp, solver, task, x0, label=method)
+    picks = [warm[i] for i in np.linspace(0, len(warm) - 1, min(sample, len(warm))).astype(int)]
+    times = {}
+    for limit in (1, 2):
+        capped = IpoptSolver(nlp, {"max_iter": limit})
+        times[limit] = np.median([min(capped.solve(*args).seconds for _ in range(3)) for args in picks])
+    per_iteration = times[2] - times[1]
+    x, p = nlp.x, nlp.p
+    fns = nlp.derivatives  # what IPOPT is given (common subexpressions eliminated)
+    parts = {"f": (ca.Function("f", [x, p], [nlp.f]), 2), "g": (ca.Function("g", [x, p], [nlp.g]), 2),
+             "f, grad f": (fns["grad_f"], 2), "g, jac g": (fns["jac_g"], 2), "hess L": (fns["hess_lag"], 4)}
+    evaluation = {}
+    for name, (fun, n_in) in parts.items():
+        inputs = (lambda a: (a[0], a[1])) if n_in == 2 else (lambda a: (a[0], a[1], 1.0, a[5]))
+        evaluation[name] = np.median([_timed(fun, *inputs(args)) for args in picks])
+    print(f"{method}: {len(picks)} warm steps of the first {steps}; median {np.median(run.iterations[1:]):.0f} iterations a step")
+    print(f"  one IPOPT iteration {1e3 * per_iteration:.1f} ms; fixed cost of a solve {1e3 * (times[1] - per_iteration):.1f} ms")
+    print("  evaluation on its own: " + ", ".join(f"{k} {1e3 * v:.2f} ms" for k, v in evaluation.items()))
+    inside = evaluation["hess L"] + evaluation["g, jac g"] + evaluation["f, grad f"]
+    print(f"  so per iteration: functions >= {1e3 * inside:.1f} ms, linear algebra and IPOPT <= "
+          f"{1e3 * (per_iteration - inside):.1f} ms (KKT system of {nlp.x.numel() + nlp.g.numel()} rows)")
+
+
+def _timed(fun, *args, repeat: int = 5) -> float:
+    best = np.inf
+    for _ in range(repeat):
+        started = time.perf_counter()
+        fun(*args)
+        best = min(best, time.perf_counter() - started)
+    return best
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=120)
     parser.add_argument("--method", choices=("mppo", "smppo", "both"), default="both")
+    parser.add_argument("--overhead", action="store_true", help="split a warm step into fixed and per-iteration cost")
     parser.add_argument("configs", nargs="*", default=list(CONFIGS))
     args = parser.parse_args()
     methods = ("mppo", "smppo") if args.method == "both" else (args.method,)
+    if args.overhead:
+        for method in methods:
+            overhead(method, args.steps)
+        return
     for method in methods:
         print(f"{method}: first {args.steps} steps of the reference scenario (N_h = 65, n_c = 4)")
         base = None
@@ -86,7 +164,8 @@ def main() -> None:
             base = base or r
             extra = f"  s_end {r['s_end']:.4f} m" if r["s_end"] is not None else ""
             print(f"  {name:<28} median {r['median']:7.1f} ms ({r['median'] / base['median']:.2f}x)  p95 {r['p95']:7.1f} ms"
-                  f"  iters {r['iterations']:4.0f}  E {r['energy']:9.3f} J ({r['energy'] / base['energy'] - 1:+.4%})"
+                  f"  iters {r['iterations']:4.0f} ({r['ms_per_iteration']:.1f} ms each, {r['function_share']:.0%} in"
+                  f" the NLP's functions)  E {r['energy']:9.3f} J ({r['energy'] / base['energy'] - 1:+.4%})"
                   f"{extra}  {r['status']}", flush=True)
 
 

@@ -67,6 +67,32 @@ def test_nlp_derivatives_match_finite_differences(short, rng):
         assert np.isclose(gf.ravel()[i], (f1[0] - f0[0]) / (2 * eps), rtol=1e-5, atol=1e-6)
 
 
+def test_the_solvers_derivative_functions_match_casadis_own(short, rng):
+    """HorizonNLP.derivatives (common subexpressions eliminated, handed to IPOPT) against CasADi's
+    derivatives of the plain f and g, and the Hessian's symmetry of the Lagrangian's curvature:
+    the upper triangle mirrored must equal the full Hessian."""
+    robot = short.robot
+    nlp = build_horizon_nlp(robot, short.drives_for(robot), dataclasses.replace(short.mppo, horizon=3))
+    lbx, ubx = nlp.bounds(0.0, 1e9)
+    x = rng.uniform(np.maximum(lbx, -1.0), np.minimum(ubx, 1.0))
+    p = rng.uniform(-1.0, 1.0, nlp.p.numel())
+    lam_f, lam_g = 0.7, rng.uniform(-1.0, 1.0, nlp.g.numel())
+    lam = ca.SX.sym("lam", nlp.g.numel())
+    plain = ca.Function("plain", [nlp.x, nlp.p, lam], [nlp.f, ca.gradient(nlp.f, nlp.x), nlp.g,
+                                                      ca.jacobian(nlp.g, nlp.x),
+                                                      ca.hessian(lam_f * nlp.f + ca.dot(lam, nlp.g), nlp.x)[0]])
+    f0, grad0, g0, jac0, hess0 = (np.asarray(ca.DM(v).full()) for v in plain(x, p, lam_g))
+    fns = nlp.derivatives
+    f1, grad1 = (np.asarray(ca.DM(v).full()) for v in fns["grad_f"](x, p))
+    g1, jac1 = (np.asarray(ca.DM(v).full()) for v in fns["jac_g"](x, p))
+    upper = np.asarray(ca.DM(fns["hess_lag"](x, p, lam_f, lam_g)).full())
+    assert np.allclose(upper, np.triu(upper))  # the upper triangle only, as IPOPT's interface expects
+    hess1 = upper + upper.T - np.diag(np.diag(upper))
+    for a, b in ((f1, f0), (grad1, grad0), (g1, g0), (jac1, jac0), (hess1, hess0)):
+        assert np.allclose(a, b, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(b).max()))
+    assert np.abs(hess0).max() > 0.0 and np.allclose(hess0, hess0.T, atol=1e-12 * np.abs(hess0).max())
+
+
 def test_every_step_converged(collocated, paper_form):
     for r in (collocated, paper_form):
         info = r.trajectory.info
@@ -179,6 +205,36 @@ def test_failed_step_is_retried_then_falls_back_and_is_counted(short):
     assert run.at_rest
 
 
+class _MonotoneFails(IpoptSolver):
+    """IPOPT, except that every warm solve with the monotone barrier update reports a failure."""
+
+    def _solve(self, solver, *args):
+        sol = super()._solve(solver, *args)
+        if solver is self._solvers.get((True, "monotone")):
+            return dataclasses.replace(sol, status="Injected_Failure", success=False)
+        return sol
+
+
+def test_a_failed_monotone_warm_solve_is_redone_with_the_adaptive_barrier(short):
+    """Each failed monotone warm solve is redone from the same start with IPOPT's adaptive update
+    before any cold retry: the run is then exactly the run with the adaptive update throughout."""
+    robot = short.robot
+    x0 = np.concatenate([start_pose(short, robot), np.zeros(robot.n)])
+    runs = []
+    for barrier, solver_class in (("monotone", _MonotoneFails), ("adaptive", IpoptSolver)):
+        settings = dataclasses.replace(short.mppo, warm_mu_strategy=barrier)
+        nlp = build_horizon_nlp(robot, short.drives_for(robot), settings)
+        task = FixedTiming(nlp, short.path, short.timing)
+        task.max_steps = 12
+        runs.append(run_receding(nlp, solver_class(nlp), task, x0))
+    redone, adaptive = runs
+    assert redone.barrier_retried == 11 and adaptive.barrier_retried == 0  # every warm step (all but the first)
+    assert redone.retried == 0 and redone.fallback_steps == [] and set(redone.status) == {"Solve_Succeeded"}
+    assert np.array_equal(np.array(redone.states), np.array(adaptive.states))
+    assert np.array_equal(np.array(redone.torques), np.array(adaptive.torques))
+    assert all(a > b for a, b in zip(redone.iterations[1:], adaptive.iterations[1:]))  # both solves counted
+
+
 class _RestTooSoon(IpoptSolver):
     """IPOPT, except that every solve reports infeasible while rest is required before ``until``."""
 
@@ -223,7 +279,8 @@ def test_offline_optimum_is_no_worse_than_the_receding_horizon(short, capsys, tm
     f = tmp_path / "s.toml"
     f.write_text(f'base = "{short.source}"\n[methods.mppo]\nhorizon = 8\nh = 0.05\ndegree = 3\n')
     assert main(["run", str(f), "--method", "mppo", "--horizon", "full", "--out", str(tmp_path / "full")]) == 0
-    assert "E_mpc / E_full" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "whole task as one NLP" in out and ("E_mpc / E_full" in out or "E_mpc - E_full" in out)
     import json
     s = json.loads((tmp_path / "full" / "summary.json").read_text())
     assert s["horizon"] == "full" and s["solver_status"] == {"Solve_Succeeded": 1}

@@ -110,9 +110,6 @@ def test_sigint_to_a_running_process(short_scenario, tmp_path):
 
 
 # ----------------------------------------------------------------------------- solver faults
-@pytest.mark.xfail(strict=True, reason="known regression (issue 4/5 note): since the intervals after the rest "
-                   "time count P_loss only, one cold retry near the end fails with Error_In_Step_Computation; "
-                   "the run recovers by moving the rest later and falling back, and says so (status degraded)")
 def test_iteration_limit_of_one_is_recovered_by_the_cold_retry(short_scenario, tmp_path):
     """Every warm solve stops after 1 iteration; every cold retry converges: the run recovers."""
     f = _derived(tmp_path, short_scenario, "[methods.mppo]\nmax_iter = 1\n")

@@ -91,6 +91,8 @@ BAD = {
                             ["methods.mppo.end_credit", "must be a string"]),
     "smppo bad end credit": (PAPER + '[methods.smppo]\nend_credit = "all"\n', None,
                              ["methods.smppo.end_credit", "'none', 'stored'"]),
+    "mppo zero constraint tol": (PAPER + '[methods.mppo]\nconstr_viol_tol = 0.0\n', None,
+                                 ["methods.mppo.constr_viol_tol", "> 0"]),
     "mppo zero warm mu": (PAPER + '[methods.mppo]\nwarm_mu_init = 0.0\n', None, ["methods.mppo.warm_mu_init", "> 0"]),
     "mppo zero horizon": (PAPER + "[methods.mppo]\nhorizon = 0\n", None, ["methods.mppo.horizon", ">= 1"]),
     "mppo negative h": (PAPER + "[methods.mppo]\nh = -0.025\n", None, ["methods.mppo.h", "> 0 and <= 1 s"]),

@@ -67,14 +67,16 @@ class MPPOSettings:
     torque_smoothing: float = 1e-3  # [J] weight of sum ((tau_next - tau) / max_effort)^2
     rest_after: float = 0.0  # [s] after the path's end, joints must be at rest from this delay on
     settle_limit: float = 2.0  # [s] longest the run may go on after the path's end to come to rest
-    tol: float = 1e-6  # IPOPT tolerance
+    tol: float = 1e-5  # IPOPT's (overall, scaled) tolerance; 1e-6: ~15 iterations a step instead of ~11 (docs/performance.md)
+    constr_viol_tol: float = 1e-6  # IPOPT's tolerance on the constraints: servo residual in mm, dynamics / max effort
     max_iter: int = 200  # IPOPT iterations per step
     max_step_time: float = 30.0  # [s] wall time per step
     cold_max_iter: int = 3000  # IPOPT iterations for a cold start (the first step, retries)
     cold_max_time: float = 300.0  # [s] wall time for a cold start
     shift: str = "repeat"  # warm start's new last interval: "repeat" the one before | "extend" (moved on, on the path)
-    warm_mu_strategy: str = "adaptive"  # IPOPT's barrier update on warm starts: "adaptive" | "monotone" (docs/performance.md)
+    warm_mu_strategy: str = "monotone"  # IPOPT's barrier update on warm starts: "adaptive" | "monotone" (docs/performance.md)
     warm_mu_init: float = 1e-6  # IPOPT's first barrier parameter on warm starts
+    kkt_regularization: str = "always"  # IPOPT's constraint-block regularisation: "always" (perturb_always_cd) | "as-needed"
 
 
 @dataclass(frozen=True)
@@ -149,6 +151,7 @@ def _mppo_settings(c: _Table, m: MPPOSettings, cls: type = MPPOSettings, **extra
         rest_after=c.number("rest_after", m.rest_after, ge=0.0, unit="s"),
         settle_limit=c.number("settle_limit", m.settle_limit, ge=0.0, unit="s"),
         tol=c.number("tol", m.tol, gt=0.0),
+        constr_viol_tol=c.number("constr_viol_tol", m.constr_viol_tol, gt=0.0),
         max_iter=c.integer("max_iter", m.max_iter, ge=1, le=100_000),
         max_step_time=c.number("max_step_time", m.max_step_time, gt=0.0, unit="s"),
         cold_max_iter=c.integer("cold_max_iter", m.cold_max_iter, ge=1, le=1_000_000),
@@ -156,6 +159,7 @@ def _mppo_settings(c: _Table, m: MPPOSettings, cls: type = MPPOSettings, **extra
         shift=c.string("shift", m.shift, choices=("extend", "repeat")),
         warm_mu_strategy=c.string("warm_mu_strategy", m.warm_mu_strategy, choices=("monotone", "adaptive")),
         warm_mu_init=c.number("warm_mu_init", m.warm_mu_init, gt=0.0, le=1.0),
+        kkt_regularization=c.string("kkt_regularization", m.kkt_regularization, choices=("always", "as-needed")),
         **extra,
     )
 

@@ -28,6 +28,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import casadi as ca
@@ -132,6 +133,30 @@ class HorizonNLP:
         per = per or self.per_interval
         blocks = np.asarray(w, float).reshape(self.N, per)
         return np.vstack([blocks[1:], blocks[-1:]]).ravel()
+
+    # ------------------------------------------------------------------ derivatives
+    @cached_property
+    def derivatives(self) -> dict[str, ca.Function]:
+        """The NLP's first and second derivatives as CasADi functions in the form nlpsol takes them
+        (``grad_f``: (x, p) -> (f, grad f); ``jac_g``: (x, p) -> (g, dg/dx); ``hess_lag``:
+        (x, p, lam_f, lam_g) -> the upper triangle of the Hessian of lam_f f + lam_g' g), built from
+        f and g with common subexpressions eliminated (``ca.cse``, and ``cse`` on each function).
+
+        The same derivatives as nlpsol derives itself, evaluated with fewer operations: the
+        collocation repeats M(q), k(q, qd) and g(q) terms that CasADi's own derivation copies.
+        Measured on the reference horizon: Hessian 10.3 -> 4.4 ms, Jacobian 6.5 -> 2.5 ms a call,
+        and the solver set up in 2.4 s instead of 11.7 s (docs/performance.md).
+        """
+        x, p = self.x, self.p
+        f, g = ca.cse(self.f), ca.cse(self.g)
+        lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.numel())
+        opts = {"cse": True}
+        return {
+            "grad_f": ca.Function("nlp_grad_f", [x, p], [f, ca.gradient(f, x)], opts),
+            "jac_g": ca.Function("nlp_jac_g", [x, p], [g, ca.jacobian(g, x)], opts),
+            "hess_lag": ca.Function("nlp_hess_l", [x, p, lam_f, lam_g],
+                                    [ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0])], opts),
+        }
 
     # ------------------------------------------------------------------ per-step data
     def collocation_times(self, t0: float) -> np.ndarray:
@@ -315,6 +340,7 @@ class Solution:
     iterations: int
     seconds: float
     stats: dict[str, Any] = field(default_factory=dict)
+    barrier_retried: bool = False  # a warm solve with the monotone barrier failed and was redone with the adaptive one
 
     @property
     def applicable(self) -> bool:
@@ -327,29 +353,42 @@ ABANDONED = ("Invalid_Number_Detected", "NonIpopt_Exception_Thrown", "Unrecovera
 
 
 class IpoptSolver:
-    """IPOPT on a :class:`HorizonNLP`: one instance for cold starts, one for warm starts."""
+    """IPOPT on a :class:`HorizonNLP`: one instance for cold starts, one for warm starts (and one
+    with the adaptive barrier update for the warm solves the monotone one fails; see :meth:`solve`)."""
 
-    def __init__(self, nlp: HorizonNLP, options: dict[str, Any] | None = None) -> None:
+    def __init__(self, nlp: HorizonNLP, options: dict[str, Any] | None = None, own_derivatives: bool = True) -> None:
+        """``own_derivatives``: hand IPOPT the NLP's :attr:`HorizonNLP.derivatives` (False: let
+        CasADi derive them itself, as before; for benchmarks/solver_configs.py)."""
         self.nlp = nlp
+        self.own_derivatives = own_derivatives
         s = nlp.settings
         self.base = {
-            "print_level": 0, "sb": "yes", "tol": s.tol, "constr_viol_tol": s.tol, "max_iter": s.max_iter,
+            "print_level": 0, "sb": "yes", "tol": s.tol, "constr_viol_tol": s.constr_viol_tol, "max_iter": s.max_iter,
             "max_wall_time": s.max_step_time, "mu_strategy": "adaptive",
             "bound_relax_factor": 1e-10,  # IPOPT relaxes bounds by 1e-8 by default: results then leave them
+            # The constraint block of IPOPT's KKT system regularised at every iteration, not only when IPOPT
+            # finds it singular: near the task's end (rest at the boundaries, servo constraints on a held
+            # point) the constraint Jacobian is close to rank-deficient, and warm and cold starts there were
+            # seen to stop with "Error_In_Step_Computation" (after "Slack too small") under every barrier
+            # update tried; with it they converge (test_iteration_limit_of_one_is_recovered_by_the_cold_retry)
+            "perturb_always_cd": "yes" if s.kkt_regularization == "always" else "no",
         }
         self.options = dict(options or {})  # given options win over the warm and cold defaults below
-        self._solvers: dict[bool, ca.Function] = {}
+        self._solvers: dict[tuple[bool, str], ca.Function] = {}
 
-    def _solver(self, warm: bool) -> ca.Function:
-        """Warm starts (primal and dual from the shifted solution) and cold starts (a larger budget:
+    def _solver(self, warm: bool, barrier: str | None = None) -> ca.Function:
+        """Warm starts (primal and dual from the shifted solution; IPOPT's barrier update
+        ``barrier``, default the settings' ``warm_mu_strategy``) and cold starts (a larger budget:
         from a rough guess IPOPT creeps along a nearly flat, indefinite direction for hundreds of
         iterations before it converges)."""
-        if warm not in self._solvers:
+        barrier = barrier or self.nlp.settings.warm_mu_strategy
+        key = (warm, barrier if warm else "")
+        if key not in self._solvers:
             opts = dict(self.base)
             if warm:
                 opts.update({"warm_start_init_point": "yes", "warm_start_bound_push": 1e-9,
                              "warm_start_mult_bound_push": 1e-9, "mu_init": self.nlp.settings.warm_mu_init,
-                             "mu_strategy": self.nlp.settings.warm_mu_strategy})
+                             "mu_strategy": barrier})
             else:
                 opts.update({"max_iter": self.nlp.settings.cold_max_iter,
                              "max_wall_time": self.nlp.settings.cold_max_time})
@@ -358,16 +397,31 @@ class IpoptSolver:
             # inputs_check off: CasADi counts fixed variables (lbx = ubx: rest, sMPPO's end) as equality
             # constraints and warns "NLP is overconstrained" where IPOPT just removes them; the
             # bounds are built here, consistent by construction
-            self._solvers[warm] = ca.nlpsol("mppo_horizon", "ipopt", problem,
-                                            {"ipopt": opts, "print_time": False, "inputs_check": False})
-        return self._solvers[warm]
+            self._solvers[key] = ca.nlpsol("mppo_horizon", "ipopt", problem,
+                                           {"ipopt": opts, "print_time": False, "inputs_check": False,
+                                            **(self.nlp.derivatives if self.own_derivatives else {})})
+        return self._solvers[key]
 
     def solve(self, guess: np.ndarray, p: np.ndarray, lbx: np.ndarray, ubx: np.ndarray,
               lam_x: np.ndarray | None = None, lam_g: np.ndarray | None = None) -> Solution:
+        """One solve.  A warm start with the monotone barrier update that fails is redone from the
+        same start with IPOPT's adaptive update (which is slower -- ~24 instead of ~11 iterations a
+        step on the reference -- but was seen to converge where the monotone one did not, near the
+        task's end), before the loop falls back on a cold retry."""
         warm = lam_x is not None and lam_g is not None
-        solver = self._solver(warm)
+        sol = self._solve(self._solver(warm), guess, p, lbx, ubx, lam_x, lam_g)
+        if warm and not sol.success and self.nlp.settings.warm_mu_strategy == "monotone" \
+                and "mu_strategy" not in self.options:
+            again = self._solve(self._solver(True, "adaptive"), guess, p, lbx, ubx, lam_x, lam_g)
+            again.iterations += sol.iterations
+            again.seconds += sol.seconds
+            again.barrier_retried = True
+            return again
+        return sol
+
+    def _solve(self, solver: ca.Function, guess, p, lbx, ubx, lam_x, lam_g) -> Solution:
         args = {"x0": guess, "p": p, "lbx": lbx, "ubx": ubx, "lbg": self.nlp.lbg, "ubg": self.nlp.ubg}
-        if warm:
+        if lam_x is not None and lam_g is not None:
             args.update({"lam_x0": lam_x, "lam_g0": lam_g})
         started = time.perf_counter()
         out = solver(**args)
@@ -379,6 +433,7 @@ class IpoptSolver:
             x=x, lam_x=np.asarray(out["lam_x"]).ravel(), lam_g=np.asarray(out["lam_g"]).ravel(),
             status=status, success=status in SUCCESS and bool(np.all(np.isfinite(x))),
             iterations=int(stats.get("iter_count", -1)), seconds=seconds,
+            stats={k: float(v) for k, v in stats.items() if k.startswith("t_wall_nlp_")},  # [s] per NLP function
         )
 
 
@@ -442,6 +497,7 @@ def assemble(nlp: HorizonNLP, run, s_of_t, sd_of_t, method: str, solve_time: flo
         "ipopt_iterations": {"median": float(np.median(run.iterations)), "max": int(max(run.iterations))},
         "solver_status": dict(run.status),
         "retried_steps": run.retried,
+        "barrier_retried_steps": run.barrier_retried,  # warm solves redone with IPOPT's adaptive barrier update
         "rest_relaxed": run.rest_relaxed,  # times rest after the path was required later to stay feasible
         "fallback_steps": run.fallback_steps,
         "unconverged_steps": run.unconverged_steps,
@@ -453,6 +509,9 @@ def assemble(nlp: HorizonNLP, run, s_of_t, sd_of_t, method: str, solve_time: flo
         "terminal_cost": nlp.settings.terminal_cost,
         "end_credit": nlp.settings.end_credit,
         "torque_smoothing": nlp.settings.torque_smoothing,
+        "ipopt": {"tol": nlp.settings.tol, "constr_viol_tol": nlp.settings.constr_viol_tol,
+                  "warm_mu_strategy": nlp.settings.warm_mu_strategy, "warm_mu_init": nlp.settings.warm_mu_init,
+                  "kkt_regularization": nlp.settings.kkt_regularization},
         "h_s": h, "horizon": nlp.N, "degree": d,
     }
     if s_of_t is not None:

@@ -54,6 +54,7 @@ class RecedingResult:
     path_end_time: float | None = None  # [s] when the path was done (None: never)
     stopped: str = ""  # why the task ended the run early (the path not done), or ""
     rest_relaxed: int = 0  # times the rest requirement was moved later because a step was infeasible
+    barrier_retried: int = 0  # warm solves redone with IPOPT's adaptive barrier update (see IpoptSolver.solve)
 
 
 def ik_states(nlp: HorizonNLP, terms: IKTerms, x0: np.ndarray, references: np.ndarray,
@@ -257,6 +258,7 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
                 break
             result.step_seconds.append(time.perf_counter() - started)
             result.iterations.append(sol.iterations)
+            result.barrier_retried += int(getattr(sol, "barrier_retried", False))
             result.status[sol.status] += 1
             if sol.success:
                 previous, offset = sol, 0
