@@ -91,6 +91,8 @@ BAD = {
                             ["methods.mppo.end_credit", "must be a string"]),
     "smppo bad end credit": (PAPER + '[methods.smppo]\nend_credit = "all"\n', None,
                              ["methods.smppo.end_credit", "'none', 'stored'"]),
+    "mppo bad kkt regularization": (PAPER + '[methods.mppo]\nkkt_regularization = "never"\n', None,
+                                    ["methods.mppo.kkt_regularization", "'always', 'as-needed'"]),
     "mppo zero constraint tol": (PAPER + '[methods.mppo]\nconstr_viol_tol = 0.0\n', None,
                                  ["methods.mppo.constr_viol_tol", "> 0"]),
     "mppo zero warm mu": (PAPER + '[methods.mppo]\nwarm_mu_init = 0.0\n', None, ["methods.mppo.warm_mu_init", "> 0"]),
