@@ -28,6 +28,7 @@ CONFIGS: dict[str, dict] = {
     "default": {},  # warm starts: IPOPT's monotone barrier update from mu 1e-6; tol 1e-5; perturb_always_cd
     "adaptive-mu": {"warm_mu_strategy": "adaptive"},  # IPOPT's adaptive barrier update on warm starts
     "plain": {"warm_mu_strategy": "adaptive", "kkt_regularization": "as-needed", "tol": 1e-6},  # as before the speed work
+    "adaptive-tol1e-6": {"warm_mu_strategy": "adaptive", "tol": 1e-6},  # with the KKT regularisation
     "tol1e-6": {"tol": 1e-6},
     "tol1e-4": {"tol": 1e-4},
     "mu1e-4": {"warm_mu_init": 1e-4},
