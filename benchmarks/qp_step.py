@@ -27,7 +27,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from solver_configs import setup
+from solver_configs import recording, setup
 
 from poseopt.methods.mppo import IpoptSolver
 from poseopt.methods.receding import run_receding
@@ -47,17 +47,9 @@ def main() -> None:
     nlp, task, x0, _ = setup(args.method, {})
     task.max_steps = args.steps
     solver = IpoptSolver(nlp)
-    warm = []
-    plain = solver.solve
-
-    def recorded(guess, p, lbx, ubx, lam_x=None, lam_g=None):
-        sol = plain(guess, p, lbx, ubx, lam_x, lam_g)
-        if lam_x is not None:
-            warm.append(((guess, p, lbx, ubx, lam_x, lam_g), sol))
-        return sol
-
-    solver.solve = recorded
+    solves = recording(solver)
     run_receding(nlp, solver, task, x0, label=args.method)
+    warm = [(call, sol) for call, sol in solves if call[4] is not None]
     (guess, p, lbx, ubx, lam_x, lam_g), ref = warm[-1]
     x_star = ref.x
     x, par = nlp.x, nlp.p

@@ -67,26 +67,33 @@ def setup(method: str, options: dict):
     return nlp, task, x0, options
 
 
+def recording(solver: IpoptSolver) -> list:
+    """Make ``solver`` record every solve: a list, filled as the loop runs, of (the solve's
+    arguments (guess, p, lbx, ubx, lam_x, lam_g), its Solution)."""
+    solves, plain = [], solver.solve
+
+    def recorded(guess, p, lbx, ubx, lam_x=None, lam_g=None):
+        sol = plain(guess, p, lbx, ubx, lam_x, lam_g)
+        solves.append(((guess, p, lbx, ubx, lam_x, lam_g), sol))
+        return sol
+
+    solver.solve = recorded
+    return solves
+
+
 def measure(method: str, steps: int, options: dict) -> dict:
     own = options.get("own_derivatives", True)
     nlp, task, x0, options = setup(method, {k: v for k, v in options.items() if k != "own_derivatives"})
     robot = nlp.robot
     task.max_steps = steps
     solver = IpoptSolver(nlp, options, own_derivatives=own)
-    solves = []  # every solve's (seconds, iterations, time in the NLP's functions), the cold first one aside
-    plain = solver.solve
-
-    def recorded(*args, **kwargs):
-        sol = plain(*args, **kwargs)
-        solves.append((sol.seconds, sol.iterations, sum(sol.stats.values())))
-        return sol
-
-    solver.solve = recorded
+    solves = recording(solver)
     started = time.perf_counter()
     run = run_receding(nlp, solver, task, x0, label=method)
     total = time.perf_counter() - started
     ms = 1e3 * np.array(run.step_seconds[1:])  # the cold first step aside
-    seconds, iters, functions = (np.array(v, float) for v in zip(*solves[1:]))
+    seconds, iters, functions = (np.array(v, float) for v in zip(  # the cold first solve aside
+        *((sol.seconds, sol.iterations, sum(sol.stats.values())) for _, sol in solves[1:])))
     return {"median": float(np.median(ms)), "p95": float(np.percentile(ms, 95)), "energy": float(sum(run.applied_energy)),
             "total": total, "status": dict(run.status), "iterations": float(np.median(run.iterations[1:])),
             # per IPOPT iteration: all of it, and the part spent evaluating f, g and their derivatives
@@ -104,20 +111,15 @@ def overhead(method: str, steps: int, sample: int = 10) -> None:
     nlp, task, x0, options = setup(method, {})
     task.max_steps = steps
     solver = IpoptSolver(nlp)
-    warm = []
-    plain = solver.solve
-
-    def recorded(guess, p, lbx, ubx, lam_x=None, lam_g=None):
-        if lam_x is not None:
-            warm.append((guess, p, lbx, ubx, lam_x, lam_g))
-        return plain(guess, p, lbx, ubx, lam_x, lam_g)
-
-    solver.solve = recorded
+    solves = recording(solver)
     run = run_receding(nlp, solver, task, x0, label=method)
+    warm = [args for args, _ in solves if args[4] is not None]
     picks = [warm[i] for i in np.linspace(0, len(warm) - 1, min(sample, len(warm))).astype(int)]
     times = {}
     for limit in (1, 2):
-        capped = IpoptSolver(nlp, {"max_iter": limit})
+        # the barrier update given explicitly: a capped (so unconverged) monotone solve is then not
+        # redone with the adaptive one (IpoptSolver.solve), which would time two solves
+        capped = IpoptSolver(nlp, {"max_iter": limit, "mu_strategy": nlp.settings.warm_mu_strategy})
         times[limit] = np.median([min(capped.solve(*args).seconds for _ in range(3)) for args in picks])
     per_iteration = times[2] - times[1]
     x, p = nlp.x, nlp.p

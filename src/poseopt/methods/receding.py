@@ -258,7 +258,7 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
                 break
             result.step_seconds.append(time.perf_counter() - started)
             result.iterations.append(sol.iterations)
-            result.barrier_retried += int(getattr(sol, "barrier_retried", False))
+            result.barrier_retried += int(sol.barrier_retried)
             result.status[sol.status] += 1
             if sol.success:
                 previous, offset = sol, 0
