@@ -77,5 +77,6 @@ def compared(tmp_path_factory) -> Compared:
     write_short_scenario(root)
     buffer = io.StringIO()
     with contextlib.redirect_stdout(buffer):
-        assert main(["compare", str(root / "short.toml"), "--out", str(root / "out")]) == 0
+        # two methods at a time, each in a process of its own (the side-by-side path)
+        assert main(["compare", str(root / "short.toml"), "--out", str(root / "out"), "--jobs", "2"]) == 0
     return Compared(root, buffer.getvalue())

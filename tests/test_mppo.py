@@ -183,10 +183,12 @@ class _FailingSolver(IpoptSolver):
     def __init__(self, nlp, fail_calls):
         super().__init__(nlp)
         self.calls, self.fail_calls = 0, set(fail_calls)
+        self.warm: list[bool] = []  # per call: warm-started (with multipliers) or cold
 
-    def solve(self, *args, **kwargs):
-        sol = super().solve(*args, **kwargs)
+    def solve(self, guess, p, lbx, ubx, lam_x=None, lam_g=None):
+        sol = super().solve(guess, p, lbx, ubx, lam_x, lam_g)
         self.calls += 1
+        self.warm.append(lam_x is not None)
         if self.calls in self.fail_calls:
             return dataclasses.replace(sol, status="Injected_Failure", success=False)
         return sol
@@ -200,6 +202,9 @@ def test_failed_step_is_retried_then_falls_back_and_is_counted(short):
     run = run_receding(nlp, solver, FixedTiming(nlp, short.path, short.timing), np.concatenate([q0, np.zeros(robot.n)]))
     assert run.status["Injected_Failure"] == 1 and run.retried == 1
     assert run.fallback_steps == [3] and run.unconverged_steps == []
+    # calls: step 0 cold, steps 1-3 warm, step 3's cold retry, then step 4 -- after the fallback --
+    # from a cold start only (the warm start would be the plan that just failed), then warm again
+    assert solver.warm[:7] == [False, True, True, True, False, False, True] and run.fallback_cold_starts == 1
     for before, after in zip(run.states[:-1], run.states[1:]):  # applied intervals join up
         assert np.allclose(before[-1], after[0])
     assert run.at_rest

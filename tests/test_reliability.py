@@ -195,17 +195,18 @@ def test_compare_recomputes_what_is_interrupted_stale_or_asked_for(compared, tmp
     ran: list[str] = []
     monkeypatch.setattr(api, "run", lambda sc, method, **k: ran.append(method) or read_result(compared.out / method, sc,
                                                                                             method))
-    assert main(["compare", str(compared.scenario), "--out", str(out)]) == 0
+    assert main(["compare", str(compared.scenario), "--out", str(out), "--jobs", "1"]) == 0  # in this process
     assert ran == ["ik", "energy-ik", "mppo-3joint"]
     assert _summary(out / "energy-ik")["status"] == "ok"  # rewritten
     assert _summary(out / "ik")["poseopt_version"] == poseopt.__version__
     ran.clear()
-    assert main(["compare", str(compared.scenario), "--out", str(out), "--fresh"]) == 0
+    assert main(["compare", str(compared.scenario), "--out", str(out), "--fresh", "--jobs", "1"]) == 0
     assert ran == ["ik", "energy-ik", "mppo", "mppo-3joint", "smppo"]
 
 
 def test_same_scenario_gives_identical_result_files(compared, tmp_path):
-    """Determinism: a fresh MPPO run gives the compare run's files byte for byte, timings aside."""
+    """Determinism: a fresh MPPO run in this process gives the files compare's worker process wrote
+    (``--jobs 2``) byte for byte, timings aside."""
     out = tmp_path / "again"
     assert main(["run", str(compared.scenario), "--method", "mppo", "--out", str(out)]) == 0
     first = compared.out / "mppo"
@@ -244,9 +245,43 @@ def test_ctrl_c_in_compare_keeps_the_table_of_what_is_done(compared, tmp_path, m
         return real(self, *args, **kwargs)
 
     monkeypatch.setattr(mppo_module.IpoptSolver, "solve", solve)
-    assert main(["compare", str(compared.scenario), "--out", str(out)]) == 130
+    assert main(["compare", str(compared.scenario), "--out", str(out), "--jobs", "1"]) == 130
     table = (out / "comparison.txt").read_text()
     assert "smppo (interrupted)" in table and "mppo-3joint" in table and "100.0 %" in table
     assert _summary(out / "smppo")["status"] == "interrupted" and _summary(out / "smppo")["steps"] == 4
     assert "smppo (interrupted)" in (out / "report.html").read_text()
     assert "poseopt: interrupted: smppo" in capsys.readouterr().err
+
+
+def test_sigint_to_compare_running_methods_side_by_side(short_scenario, tmp_path):
+    """compare --jobs 2 in a subprocess, SIGINT to it (only: its workers are in process groups of
+    their own) once both running methods show steps done: each keeps what it applied, the table
+    says so, nothing later is started, exit code 130, no traceback."""
+    out = tmp_path / "out"
+    env = dict(os.environ, POSEOPT_PROGRESS="1")
+    proc = subprocess.Popen([sys.executable, "-m", "poseopt.cli", "compare", str(short_scenario), "--out", str(out),
+                             "--jobs", "2"], stderr=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
+    seen: list[bytes] = []
+    reader = threading.Thread(target=lambda: seen.extend(iter(lambda: proc.stderr.read(1), b"")), daemon=True)
+    reader.start()
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and proc.poll() is None:
+        text = b"".join(seen).decode(errors="replace")
+        done = {m: max(int(k) for k in re.findall(rf"(?<![\w-]){m}: steps:[^|]*\|[^|]*\|\s*(\d+)/", text) or ["0"])
+                for m in ("mppo", "smppo")}
+        if min(done.values()) >= 2:
+            proc.send_signal(signal.SIGINT)
+            break
+        time.sleep(0.05)
+    assert proc.wait(timeout=180) == 130
+    reader.join(timeout=10)
+    err = b"".join(seen).decode(errors="replace")
+    assert "Traceback" not in err
+    for method in ("mppo", "smppo"):  # the two started first (the longest), both stopped part-way and kept
+        assert f"poseopt: interrupted: {method}: wrote what was done" in err
+        s = _summary(out / method)
+        assert s["status"] == "interrupted" and s["steps"] >= 2 and s["max_error_m"] < 1e-8
+    assert not (out / "ik").exists() and not (out / "mppo-3joint").exists()  # never started
+    table = (out / "comparison.txt").read_text()
+    assert "mppo (interrupted)" in table and "smppo (interrupted)" in table
+    assert not list(out.rglob(".*.tmp"))

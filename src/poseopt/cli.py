@@ -5,6 +5,7 @@ Errors a user can cause print one line and exit with code 2, no traceback.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -12,6 +13,7 @@ from poseopt import __version__, api
 from poseopt.errors import PoseoptError, SolverError
 from poseopt.feasibility import check_reachable, check_speed, tcp_acceleration_warning
 from poseopt.methods import METHODS
+from poseopt.parallel import run_side_by_side
 from poseopt.report.figures import write_figures
 from poseopt.report.files import read_result, write_atomic, write_result
 from poseopt.report.html import write_html_report
@@ -39,12 +41,35 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, type=Path, help="output folder")
     p.add_argument("--fresh", action="store_true",
                    help="recompute every method (default: reuse a finished result of the same scenario and version)")
+    p.add_argument("--jobs", type=_jobs, default=None,
+                   help="how many methods to compute at the same time, each in a process of its own "
+                        "(default: one per CPU core; 1: one after the other in this process)")
     p = sub.add_parser("validate", help="check a scenario file and the reachability of its path")
     p.add_argument("scenario", help=scen)
     return parser
 
 
+def _jobs(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}")
+    return value
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
 OK_STATUS = ("converged", "Solve_Succeeded", "Solved_To_Acceptable_Level")
+# compare --jobs: the order methods are started in, the longest first (on the reference: C and D
+# take minutes, C on 3 joints about two, B and A seconds), so that side by side they end together
+LONGEST_FIRST = ("mppo", "smppo", "mppo-3joint", "energy-ik", "ik")
 
 
 def _warn_limits(method: str, summary: dict) -> None:
@@ -114,15 +139,40 @@ def _run(args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     _warn_path(scenario, list(METHODS))
-    summaries, results = {}, []
-    code = 0
+    reused = {}
     for method in METHODS:
         folder = args.out / method
         result = None if args.fresh else read_result(folder, scenario, method)
         if result is not None:
             print(f"{method}: reusing the finished result in {folder} (scenario {scenario.digest}, "
                   f"poseopt {__version__}; --fresh recomputes it)")
-        else:
+            reused[method] = result
+    todo = [m for m in METHODS if m not in reused]
+    jobs = min(args.jobs or _cores(), len(todo))
+    if jobs > 1:
+        results, summaries, code = _compare_side_by_side(args, scenario, reused, todo, jobs)
+    else:
+        results, summaries, code = _compare_in_turn(args, scenario, reused)
+    if not summaries:
+        return code
+    write_figures(results, args.out)
+    table = comparison_table(summaries)
+    write_atomic(args.out / "comparison.txt", table + "\n")
+    report = write_html_report(results, summaries, args.out)
+    print(f"scenario {scenario.name}: {scenario.description}")
+    print(table)
+    print(f"results in {args.out}, report {report}")
+    return code
+
+
+def _compare_in_turn(args: argparse.Namespace, scenario, reused: dict) -> tuple[list, dict, int]:
+    """The methods one after the other in this process; stops at the first one that did not finish."""
+    summaries, results = {}, []
+    code = 0
+    for method in METHODS:
+        folder = args.out / method
+        result = reused.get(method)
+        if result is None:
             result = api.run(scenario, method)
             write_result(result, folder)
             if (code := _stopped(method, result.summary(), folder) or 0):
@@ -134,16 +184,45 @@ def _compare(args: argparse.Namespace) -> int:
         results.append(result)
         summaries[method] = result.summary()
         _warn_limits(method, summaries[method])
-    if not summaries:
-        return code
-    write_figures(results, args.out)
-    table = comparison_table(summaries)
-    write_atomic(args.out / "comparison.txt", table + "\n")
-    report = write_html_report(results, summaries, args.out)
-    print(f"scenario {scenario.name}: {scenario.description}")
-    print(table)
-    print(f"results in {args.out}, report {report}")
-    return code
+    return results, summaries, code
+
+
+def _compare_side_by_side(args: argparse.Namespace, scenario, reused: dict, todo: list[str],
+                          jobs: int) -> tuple[list, dict, int]:
+    """The methods to compute in ``jobs`` processes (poseopt.parallel), then every result read back
+    from its folder; Ctrl-C keeps what each running method had done (see poseopt.parallel)."""
+    order = sorted(todo, key=lambda m: LONGEST_FIRST.index(m) if m in LONGEST_FIRST else -1)
+    print(f"computing {', '.join(order)}: {jobs} at a time, each in a process of its own", flush=True)
+    codes, interrupted = run_side_by_side(str(args.scenario), order, args.out, jobs)
+    summaries, results = {}, []
+    code = 130 if interrupted else 0
+    for method in METHODS:
+        folder = args.out / method
+        if method in reused:
+            result = reused[method]
+            write_figures([result], folder)
+        elif codes.get(method) == 0:
+            result = read_result(folder, scenario, method, finished_only=False)
+            if result is None:
+                print(f"poseopt: error: {method}: its result in {folder} could not be read back (was the scenario "
+                      "changed while it ran?)", file=sys.stderr)
+                code = code or 1
+                continue
+        else:
+            if method in codes:
+                if codes[method] == 130:
+                    print(f"poseopt: interrupted: {method}: before anything was done; nothing written", file=sys.stderr)
+                code = code or codes[method]
+            continue
+        s = result.summary()
+        if (stopped := _stopped(method, s, folder)) is not None:
+            code = code or stopped
+            summaries[f"{method} ({s['status']})"] = s
+        else:
+            summaries[method] = s
+            _warn_limits(method, s)
+        results.append(result)
+    return results, summaries, code
 
 
 def _validate(args: argparse.Namespace) -> int:

@@ -7,7 +7,11 @@ first interval, and shift.  A failed step is retried once from a cold initial gu
 pseudo-inverse IK along the horizon, with a larger iteration budget), and where the rest
 required after the path's end is what makes it fail, with rest required later (the task's
 ``relax``: "stop it by T where the limits allow, otherwise let it settle"); if that fails too, the
-previous solution's next interval is applied and the step flagged.  Where no converged plan is
+previous solution's next interval is applied and the step flagged.  While the loop applies such a
+fallback plan, each step is solved from a cold start only: the warm start would be the same
+plan that just failed, shifted once more (on the 3-joint reference, where 65 steps at the corner
+P2 are infeasible, those warm solves took 3-5 s each to fail -- 200 monotone iterations and an
+adaptive redo -- where the cold start detects the infeasibility in 0.5 s).  Where no converged plan is
 left to fall back on, the best solution found is applied and the step flagged as unconverged.
 The run ends when the path is done and every joint is at rest, or ``settle_limit`` seconds after
 the path's end (reported).  Ctrl-C aborts the running solve and ends the loop with what was
@@ -55,6 +59,7 @@ class RecedingResult:
     stopped: str = ""  # why the task ended the run early (the path not done), or ""
     rest_relaxed: int = 0  # times the rest requirement was moved later because a step was infeasible
     barrier_retried: int = 0  # warm solves redone with IPOPT's adaptive barrier update (see IpoptSolver.solve)
+    fallback_cold_starts: int = 0  # steps after a fallback, solved from a cold start only (see the module doc)
 
 
 def ik_states(nlp: HorizonNLP, terms: IKTerms, x0: np.ndarray, references: np.ndarray,
@@ -240,7 +245,12 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
             p, lbx, ubx = task.step(x, t0, u_prev, plan)
             started = time.perf_counter()
             with ctrl_c.abortable():
-                if previous is not None:  # warm start: the last converged plan, shifted to the current step
+                if previous is not None and offset > 0:  # the last step applied a fallback: start cold
+                    # (its warm start from this plan and its cold retry both failed; warm starts from the
+                    # stale plan were seen to take 10x as long as a cold start to fail again, see the module doc)
+                    result.fallback_cold_starts += 1
+                    sol = solver.solve(task.cold_guess(terms, x, t0), p, lbx, ubx)
+                elif previous is not None:  # warm start: the last converged plan, shifted to the current step
                     shifts = offset + 1
                     sol = solver.solve(plan, p, lbx, ubx, _shifted(nlp, previous.lam_x, shifts),
                                        _shifted(nlp, previous.lam_g, shifts, per=nlp.constraints_per_interval))

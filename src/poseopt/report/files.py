@@ -51,12 +51,12 @@ def write_result(result: Result, folder: str | Path) -> Path:
     return folder
 
 
-def read_result(folder: str | Path, scenario: Scenario, method: str) -> Result | None:
+def read_result(folder: str | Path, scenario: Scenario, method: str, finished_only: bool = True) -> Result | None:
     """A finished result of ``method`` written before into ``folder``, or None.
 
     Only a result of the same scenario (its digest: the merged scenario data and the waypoints)
     and the same poseopt version counts, and only one that ran to the end (not "interrupted" or
-    "failed").
+    "failed"; with ``finished_only=False`` those too: what a run in another process wrote).
     The trajectory is rebuilt from ``trajectory.csv`` (written with every digit, so exactly) and
     evaluated again, so figures and tables come out as from a fresh run.
     """
@@ -73,7 +73,8 @@ def read_result(folder: str | Path, scenario: Scenario, method: str) -> Result |
             rows = list(csv.reader(fh))
         robot = robot_for(scenario, method)
         if (summary.get("method") != method or summary.get("scenario_digest") != scenario.digest
-                or summary.get("poseopt_version") != __version__ or summary.get("status") in (None, "interrupted", "failed")
+                or summary.get("poseopt_version") != __version__ or summary.get("status") is None
+                or (finished_only and summary.get("status") in ("interrupted", "failed"))
                 or rows[0] != trajectory_columns(robot.names)):
             return None
         data = np.array([[float(v) for v in row] for row in rows[1:]])
