@@ -25,9 +25,10 @@ from poseopt.methods.receding import FixedTiming, run_receding
 from poseopt.methods.smppo import ScaledTiming
 
 CONFIGS: dict[str, dict] = {
-    "default": {},  # warm starts: IPOPT's monotone barrier update from mu 1e-6; tol 1e-5; perturb_always_cd
+    "default": {},  # shift "insert"; warm starts: IPOPT's monotone barrier from mu 1e-6; tol 1e-5; perturb_always_cd
     "adaptive-mu": {"warm_mu_strategy": "adaptive"},  # IPOPT's adaptive barrier update on warm starts
-    "plain": {"warm_mu_strategy": "adaptive", "kkt_regularization": "as-needed", "tol": 1e-6},  # as before the speed work
+    "plain": {"warm_mu_strategy": "adaptive", "kkt_regularization": "as-needed", "tol": 1e-6,
+              "shift": "repeat"},  # as before the speed work
     "adaptive-tol1e-6": {"warm_mu_strategy": "adaptive", "tol": 1e-6},  # with the KKT regularisation
     "tol1e-6": {"tol": 1e-6},
     "tol1e-4": {"tol": 1e-4},
@@ -35,6 +36,8 @@ CONFIGS: dict[str, dict] = {
     "mu1e-7": {"warm_mu_init": 1e-7},
     "acceptable": {"acceptable_tol": 1e-4, "acceptable_iter": 3},
     "adaptive-probing": {"warm_mu_strategy": "adaptive", "mu_oracle": "probing"},
+    "repeat-shift": {"shift": "repeat"},  # the warm start's new interval a copy of the last (before this version; D's default)
+    "insert-shift": {"shift": "insert"},  # a copy inserted before the horizon's last two intervals (C's default)
     "extend-shift": {"shift": "extend"},  # a scenario setting, not an IPOPT option
     "bound-push1e-6": {"warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6},
     "no-mumps-scaling": {"mumps_permuting_scaling": 0, "mumps_scaling": 0},

@@ -221,3 +221,28 @@ def test_a_plan_within_a_tenth_of_a_millimetre_of_the_end_fixes_the_end_time(sho
         if fixed:
             assert task.rest_from == pytest.approx(nlp.N * short.smppo.h)
             assert nlp.unpack(lbx)[0][-1, -1, 2 * n] == length  # s = L exactly at the end time
+
+
+def test_insert_shift_keeps_the_path_parameter_going_forward(short):
+    """sMPPO's primal warm start with ``shift = "insert"``: the inserted copy and what follows it
+    move on along the path by the copy's own travel, so s never goes back (s_j >= s_{j-1} holds
+    for the guess as for the plan) and stays within [0, L]; the multipliers are shifted as is."""
+    assert short.smppo.shift == "repeat" and short.mppo.shift == "insert"  # D's default is not C's
+    settings = dataclasses.replace(short.smppo, shift="insert")
+    nlp = mppo_module.build_horizon_nlp(short.robot, short.drives, settings, short.path)
+    task = smppo_module.ScaledTiming(nlp, short.path, settings)
+    n = nlp.n
+    x = np.concatenate([start_pose(short, short.robot), np.zeros(n), [0.2 * short.path.length, 0.2]])
+    plan = task.cold_guess(IKTerms(short.robot), x, 0.0)
+    i_s = 2 * n
+    s_plan = nlp.unpack(plan)[0][:, :, i_s].ravel()
+    assert np.all(np.diff(s_plan) > 0)
+    s_next = nlp.unpack(nlp.shift(plan, path_state=True))[0][:, :, i_s].ravel()
+    assert np.all(np.diff(s_next) > 0) and s_next.max() <= short.path.length
+    assert np.allclose(s_next[:-3 * nlp.d], s_plan[nlp.d:-2 * nlp.d])  # the kept start: the plan, one interval on
+    unshifted = nlp.unpack(nlp.shift(plan))[0][:, :, i_s].ravel()  # without path_state (multipliers): as is
+    assert np.any(np.diff(unshifted) < 0)
+    assert nlp.kept_end(plan) == 2
+    at_end = plan.copy().reshape(nlp.N, -1)
+    at_end[-1, (nlp.d - 1) * nlp.nx + i_s] = short.path.length  # a plan that reaches the path's end
+    assert nlp.kept_end(at_end.ravel()) == 0  # ends at rest there: the last interval is repeated

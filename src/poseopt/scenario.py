@@ -73,7 +73,8 @@ class MPPOSettings:
     max_step_time: float = 30.0  # [s] wall time per step
     cold_max_iter: int = 3000  # IPOPT iterations for a cold start (the first step, retries)
     cold_max_time: float = 300.0  # [s] wall time for a cold start
-    shift: str = "repeat"  # warm start's new last interval: "repeat" the one before | "extend" (moved on, on the path)
+    shift: str = "insert"  # warm start's new interval: "insert" before the horizon's ending | "repeat" the last one
+    # | "extend" (the repeated one moved on, on the path); see HorizonNLP.shift
     warm_mu_strategy: str = "monotone"  # IPOPT's barrier update on warm starts: "adaptive" | "monotone" (docs/performance.md)
     warm_mu_init: float = 1e-6  # IPOPT's first barrier parameter on warm starts
     kkt_regularization: str = "always"  # IPOPT's constraint-block regularisation: "always" (perturb_always_cd) | "as-needed"
@@ -96,6 +97,9 @@ class SMPPOSettings(MPPOSettings):
     max_step_time: float = 5.0  # [s] wall time per step (a step that stalls falls back, as in C)
     stall_time: float = 3.0  # [s] a feed below 1 mm/s this long, short of the path's end, stops the run
     cold_max_time: float = 30.0  # [s] a cold retry's wall time (a stalling step was seen to take minutes)
+    # not [methods.mppo]'s: with "insert" D's steps take 3-4 IPOPT iterations instead of 11, but on the
+    # reference the run crept to a stall 0.2 mm before the path's end (docs/performance.md)
+    shift: str = "repeat"
 
 
 @dataclass(frozen=True)
@@ -156,7 +160,7 @@ def _mppo_settings(c: _Table, m: MPPOSettings, cls: type = MPPOSettings, **extra
         max_step_time=c.number("max_step_time", m.max_step_time, gt=0.0, unit="s"),
         cold_max_iter=c.integer("cold_max_iter", m.cold_max_iter, ge=1, le=1_000_000),
         cold_max_time=c.number("cold_max_time", m.cold_max_time, gt=0.0, unit="s"),
-        shift=c.string("shift", m.shift, choices=("extend", "repeat")),
+        shift=c.string("shift", m.shift, choices=("insert", "repeat", "extend")),
         warm_mu_strategy=c.string("warm_mu_strategy", m.warm_mu_strategy, choices=("monotone", "adaptive")),
         warm_mu_init=c.number("warm_mu_init", m.warm_mu_init, gt=0.0, le=1.0),
         kkt_regularization=c.string("kkt_regularization", m.kkt_regularization, choices=("always", "as-needed")),
@@ -178,7 +182,7 @@ def _smppo_settings(c: _Table, mppo: MPPOSettings, length: float, duration: floa
     if max_duration < length / feed_max:
         c.fail("max_duration", f"must be >= the path at the highest feed, {length / feed_max:.3g} s, got {max_duration:g}")
     base = dataclasses.replace(mppo, max_step_time=min(mppo.max_step_time, d.max_step_time),
-                               cold_max_time=min(mppo.cold_max_time, d.cold_max_time))
+                               cold_max_time=min(mppo.cold_max_time, d.cold_max_time), shift=d.shift)
     return _mppo_settings(c, base, SMPPOSettings, feed_weight=c.number("feed_weight", d.feed_weight, ge=0.0,
                                                                        unit="W s^2/m^2"),
                           feed_min=feed_min, feed_max=feed_max, progress_weight=progress, max_duration=max_duration,

@@ -44,6 +44,7 @@ from poseopt.path import ReferencePath
 from poseopt.scenario import MPPOSettings
 from poseopt.trajectory import CollocationTrajectory, run_status
 
+KEEP_END = 2  # shift = "insert": the horizon's last intervals that stay at its end (HorizonNLP.shift)
 SERVO_SCALE = 1e3  # servo residuals in mm: IPOPT's tolerance then means micrometres
 COST_SCALE = 1e-2  # [1/J]: the horizon's energy (tens to hundreds of J) to order one
 PATH_ACCEL_SCALE = 1.0  # [m/s^2] sMPPO: the path acceleration sdd in the NLP is sdd / this
@@ -128,11 +129,52 @@ class HorizonNLP:
         scaled = np.asarray(us, float) / self.u_scale
         return np.concatenate([xs.reshape(self.N, -1), scaled.reshape(self.N, -1)], axis=1).ravel()
 
-    def shift(self, w: np.ndarray, per: int | None = None) -> np.ndarray:
-        """Drop the first interval and repeat the last one (warm start of the next step)."""
+    def kept_end(self, w: np.ndarray) -> int:
+        """How many of the converged plan ``w``'s last intervals the next warm start keeps at the
+        horizon's end (see :meth:`shift`): ``KEEP_END`` with ``shift = "insert"``, else 0 (repeat the
+        last interval); 0 also for a time-scaled plan whose path parameter would pass the path's end
+        L when moved on: such a plan reaches the end within its horizon and ends at rest there, so
+        it has no tapering end to keep (and the inserted copy would have to be clipped at L)."""
+        if self.settings.shift != "insert":
+            return 0
+        keep = min(KEEP_END, self.N - 1)
+        if self.n_extra:
+            b = np.asarray(w, float).reshape(self.N, self.per_interval)
+            i_s = np.arange(self.d) * self.nx + 2 * self.n
+            at = self.N - keep - 1
+            travel = b[at, i_s[-1]] - (b[at - 1, i_s[-1]] if at >= 1 else b[at, i_s[0]])
+            if b[-1, i_s[-1]] + travel >= self.extra_bounds[0][1]:
+                return 0
+        return keep
+
+    def shift(self, w: np.ndarray, per: int | None = None, keep: int | None = None,
+              path_state: bool = False) -> np.ndarray:
+        """The next step's warm start from this step's ``w`` (primal values or multipliers, ``per``
+        entries an interval): drop the first interval and fill the horizon's end.
+
+        ``keep`` > 0 (``shift = "insert"``, the default; the loop passes :meth:`kept_end` of the
+        plan, the same for its multipliers): the last ``keep`` intervals stay at the end and a copy
+        of the interval before them is inserted.  A horizon's last intervals are shaped by its
+        terminal cost (torques and speeds tapering off for the credit of what is stored at its end);
+        one step later the optimum ends the same way one interval further on, while the interval
+        that used to end the horizon now continues the motion.  Measured on the reference (20 warm
+        steps re-solved, docs/performance.md): 11 -> 3-4 IPOPT iterations a step.  ``keep`` = 0
+        (``"repeat"``, and ``"extend"``, which then replaces the copy): repeat the last interval.
+        With ``path_state`` (primal values of sMPPO) the path parameter s of the inserted copy and
+        of what follows it moves on by the copy's own travel, so that s keeps going forward.
+        """
         per = per or self.per_interval
-        blocks = np.asarray(w, float).reshape(self.N, per)
-        return np.vstack([blocks[1:], blocks[-1:]]).ravel()
+        if keep is None:
+            keep = min(KEEP_END, self.N - 1) if self.settings.shift == "insert" else 0
+        b = np.asarray(w, float).reshape(self.N, per)
+        at = self.N - keep - 1  # the interval that is copied: the last one before the kept end
+        out = np.vstack([b[1:at + 1], b[at:at + 1], b[at + 1:]])
+        if path_state and self.n_extra and keep:
+            i_s = np.arange(self.d) * self.nx + 2 * self.n  # s at each collocation point of a block
+            start = b[at - 1, i_s[-1]] if at >= 1 else b[at, i_s[0]]
+            out[at:, i_s] = np.minimum(out[at:, i_s] + b[at, i_s[-1]] - start, self.extra_bounds[0][1])
+            # (below L after one shift of a plan kept_end allows; the guard is for repeated shifts)
+        return out.ravel()
 
     # ------------------------------------------------------------------ derivatives
     @cached_property

@@ -239,7 +239,8 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
                 result.interrupted = True
                 break
             t0 = step * h
-            plan = _shifted(nlp, previous.x, offset + 1) if previous is not None else None
+            keep = nlp.kept_end(previous.x) if previous is not None else 0  # the same for plan and multipliers
+            plan = _shifted(nlp, previous.x, offset + 1, keep, path_state=True) if previous is not None else None
             if plan is not None and settings.shift == "extend":
                 plan = task.extend(terms, plan, t0)
             p, lbx, ubx = task.step(x, t0, u_prev, plan)
@@ -252,8 +253,8 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
                     sol = solver.solve(task.cold_guess(terms, x, t0), p, lbx, ubx)
                 elif previous is not None:  # warm start: the last converged plan, shifted to the current step
                     shifts = offset + 1
-                    sol = solver.solve(plan, p, lbx, ubx, _shifted(nlp, previous.lam_x, shifts),
-                                       _shifted(nlp, previous.lam_g, shifts, per=nlp.constraints_per_interval))
+                    sol = solver.solve(plan, p, lbx, ubx, _shifted(nlp, previous.lam_x, shifts, keep),
+                                       _shifted(nlp, previous.lam_g, shifts, keep, per=nlp.constraints_per_interval))
                     if not sol.success and not ctrl_c.requested:  # retry once from a cold initial guess
                         result.retried += 1
                         sol = solver.solve(task.cold_guess(terms, x, t0), p, lbx, ubx)
@@ -324,10 +325,13 @@ def interval_energy(nlp: HorizonNLP, states: np.ndarray, controls: np.ndarray, p
     return total
 
 
-def _shifted(nlp: HorizonNLP, values: np.ndarray, times: int, per: int | None = None) -> np.ndarray:
-    """``values`` (interval-major, ``per`` entries an interval) shifted by ``times`` intervals."""
+def _shifted(nlp: HorizonNLP, values: np.ndarray, times: int, keep: int, per: int | None = None,
+             path_state: bool = False) -> np.ndarray:
+    """``values`` (interval-major, ``per`` entries an interval) shifted by ``times`` intervals
+    (:meth:`HorizonNLP.shift`, keeping ``keep`` intervals at the end; ``path_state``: primal
+    values, whose path parameter moves on)."""
     for _ in range(times):
-        values = nlp.shift(values, per=per)
+        values = nlp.shift(values, per=per, keep=keep, path_state=path_state)
     return values
 
 
