@@ -36,8 +36,8 @@ CONFIGS: dict[str, dict] = {
     "mu1e-7": {"warm_mu_init": 1e-7},
     "acceptable": {"acceptable_tol": 1e-4, "acceptable_iter": 3},
     "adaptive-probing": {"warm_mu_strategy": "adaptive", "mu_oracle": "probing"},
-    "repeat-shift": {"shift": "repeat"},  # the warm start's new interval a copy of the last (before this version; D's default)
-    "insert-shift": {"shift": "insert"},  # a copy inserted before the horizon's last two intervals (C's default)
+    "repeat-shift": {"shift": "repeat"},  # the warm start's new interval a copy of the last (before this version)
+    "insert-shift": {"shift": "insert"},  # a copy inserted before the horizon's last two intervals (the default)
     "extend-shift": {"shift": "extend"},  # a scenario setting, not an IPOPT option
     "bound-push1e-6": {"warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6},
     "no-mumps-scaling": {"mumps_permuting_scaling": 0, "mumps_scaling": 0},

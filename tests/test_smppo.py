@@ -223,12 +223,32 @@ def test_a_plan_within_a_tenth_of_a_millimetre_of_the_end_fixes_the_end_time(sho
             assert nlp.unpack(lbx)[0][-1, -1, 2 * n] == length  # s = L exactly at the end time
 
 
+def test_a_plan_that_reaches_the_end_by_its_horizons_end_from_the_last_millimetre_fixes_the_end_time(short):
+    """Receding arrival: from within NEAR_END of L, a plan that gets to L (within ARRIVE_TOL) only
+    at its horizon's end has arrived too (the costs do not care when within the horizon the last
+    millimetre is done, so each plan would put it at its own end); from farther away it has not."""
+    nlp = mppo_module.build_horizon_nlp(short.robot, short.drives, short.smppo, short.path)
+    n, length = nlp.n, short.path.length
+    near = smppo_module.NEAR_END
+    for left, fixed in ((0.5 * near, True), (2.0 * near, False)):
+        x = np.concatenate([start_pose(short, short.robot), np.zeros(n), [length - left, 1e-3]])
+        guess = smppo_module.ScaledTiming(nlp, short.path, short.smppo).cold_guess(IKTerms(short.robot), x, 0.0)
+        xs, us = nlp.unpack(guess)
+        ramp = np.linspace(length - left, length - 0.5 * smppo_module.ARRIVE_TOL, nlp.N * nlp.d)
+        xs[:, :, 2 * n] = ramp.reshape(nlp.N, nlp.d)  # at L only at the horizon's end
+        task = smppo_module.ScaledTiming(nlp, short.path, short.smppo)
+        task.step(x, 0.0, np.zeros(n + 1), nlp.pack(xs, us))
+        assert (task.rest_from is not None) == fixed
+        if fixed:
+            assert task.rest_from == pytest.approx(nlp.N * short.smppo.h)
+
+
 def test_insert_shift_keeps_the_path_parameter_going_forward(short):
     """sMPPO's primal warm start with ``shift = "insert"``: the inserted copy and what follows it
     move on along the path by the copy's own travel, so s never goes back (s_j >= s_{j-1} holds
     for the guess as for the plan) and stays within [0, L]; the multipliers are shifted as is."""
-    assert short.smppo.shift == "repeat" and short.mppo.shift == "insert"  # D's default is not C's
-    settings = dataclasses.replace(short.smppo, shift="insert")
+    settings = short.smppo
+    assert settings.shift == "insert"
     nlp = mppo_module.build_horizon_nlp(short.robot, short.drives, settings, short.path)
     task = smppo_module.ScaledTiming(nlp, short.path, settings)
     n = nlp.n

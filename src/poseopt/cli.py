@@ -67,9 +67,9 @@ def _cores() -> int:
 
 
 OK_STATUS = ("converged", "Solve_Succeeded", "Solved_To_Acceptable_Level")
-# compare --jobs: the order methods are started in, the longest first (on the reference: C and D
-# take minutes, C on 3 joints about two, B and A seconds), so that side by side they end together
-LONGEST_FIRST = ("mppo", "smppo", "mppo-3joint", "energy-ik", "ik")
+# compare --jobs: the order methods are started in, the longest first (on the reference: C, C on 3
+# joints and D take minutes, in this order; B and A seconds), so that side by side they end together
+LONGEST_FIRST = ("mppo", "mppo-3joint", "smppo", "energy-ik", "ik")
 
 
 def _warn_limits(method: str, summary: dict) -> None:

@@ -97,9 +97,6 @@ class SMPPOSettings(MPPOSettings):
     max_step_time: float = 5.0  # [s] wall time per step (a step that stalls falls back, as in C)
     stall_time: float = 3.0  # [s] a feed below 1 mm/s this long, short of the path's end, stops the run
     cold_max_time: float = 30.0  # [s] a cold retry's wall time (a stalling step was seen to take minutes)
-    # not [methods.mppo]'s: with "insert" D's steps take 3-4 IPOPT iterations instead of 11, but on the
-    # reference the run crept to a stall 0.2 mm before the path's end (docs/performance.md)
-    shift: str = "repeat"
 
 
 @dataclass(frozen=True)
@@ -182,7 +179,7 @@ def _smppo_settings(c: _Table, mppo: MPPOSettings, length: float, duration: floa
     if max_duration < length / feed_max:
         c.fail("max_duration", f"must be >= the path at the highest feed, {length / feed_max:.3g} s, got {max_duration:g}")
     base = dataclasses.replace(mppo, max_step_time=min(mppo.max_step_time, d.max_step_time),
-                               cold_max_time=min(mppo.cold_max_time, d.cold_max_time), shift=d.shift)
+                               cold_max_time=min(mppo.cold_max_time, d.cold_max_time))
     return _mppo_settings(c, base, SMPPOSettings, feed_weight=c.number("feed_weight", d.feed_weight, ge=0.0,
                                                                        unit="W s^2/m^2"),
                           feed_min=feed_min, feed_max=feed_max, progress_weight=progress, max_duration=max_duration,

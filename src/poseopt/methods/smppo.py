@@ -15,7 +15,8 @@ the holding power for the time it takes at the highest feed, P_hold(q) / feed_ma
 drive losses per metre of path so far where that is more (or the scenario's ``progress_weight``).
 A run whose feed stays below 1 mm/s for ``stall_time`` seconds short of the end is stopped and
 says so (status "degraded", ``stopped``).  Once a plan is at the end (within ARRIVE_TOL) for the
-last quarter of its horizon, the end of that horizon becomes a fixed terminal time: from it on,
+last quarter of its horizon -- or reaches it by its horizon's end while the robot is within
+NEAR_END of it -- the end of that horizon becomes a fixed terminal time: from it on,
 s = L and every joint at rest at the interval boundaries (a plan that meets it still meets it
 shifted; rest bounds at an arrival time predicted anew at each step were seen to stop the robot
 short of the end, and rest required only at the receding horizon's end let the nullspace motion
@@ -45,6 +46,10 @@ END_TOL = 1e-6  # [m] s within this of L counts as the path's end
 ARRIVE_TOL = 1e-4  # [m] a plan this close to L for the last quarter of its horizon has arrived: the end
 # time is fixed (and the bounds then close the gap). The progress term's pull on the last micrometres
 # is below IPOPT's tolerance: on the reference a plan crept the last 40 um in 3 s and never got within END_TOL
+NEAR_END = 1e-3  # [m] a robot this close to L whose plan reaches L (within ARRIVE_TOL) by its horizon's end has
+# arrived too: otherwise each plan arrives at its own horizon's end, the next one a step later (the costs
+# do not care when within the horizon the last millimetre is done; seen on the reference with the
+# "insert" warm start: 0.4 mm crept in 3 s at 0.1 mm/s, the plans at L - 2 um at their ends, until the stall rule)
 PATH_SLACK = 1e-3  # [m] s <= L + this where s = L follows from the collocation equations (the path holds its end point beyond L)
 STALL_FEED = 1e-3  # [m/s] a feed below this for stall_time seconds, short of the end, is a stall
 MIN_TRAVEL = 0.05  # [m] the loss per metre so far counts from this much path on
@@ -76,7 +81,8 @@ class ScaledTiming:
         # The plan is at the path's end (and so its TCP at rest) a quarter horizon before its own end:
         # the rest can be required from the horizon's end on without asking for a sudden stop.
         settled = s_plan[-max(1, nlp.N // 4):] >= length - ARRIVE_TOL
-        arrives = self.rest_from is not None or bool(settled.all()) or x[self.i_s] >= length - END_TOL
+        nearly = x[self.i_s] >= length - NEAR_END and s_end >= length - ARRIVE_TOL  # the last millimetre
+        arrives = self.rest_from is not None or bool(settled.all()) or nearly or x[self.i_s] >= length - END_TOL
         remaining = -1.0 if arrives else (length - s_end) / settings.feed_max  # path time left, at least
         progress = settings.progress_weight
         if progress is None:  # what a metre of the rest of the path costs, at least: the holding
