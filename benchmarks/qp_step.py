@@ -1,6 +1,6 @@
 """One warm receding-horizon step as a single SQP step: what a real-time iteration would cost.
 
-usage: python benchmarks/qp_step.py [--method mppo|smppo] [--steps K]
+usage: python benchmarks/qp_step.py [--method mppo|smppo] [--steps K] [--shift repeat|insert]
 
 Runs the first K steps (default 20) of the reference task with the default IPOPT solver and
 takes the last warm step's NLP: its guess (the previous solution shifted), parameters, bounds and
@@ -43,8 +43,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--method", choices=("mppo", "smppo"), default="mppo")
     parser.add_argument("--steps", type=int, default=20)
+    parser.add_argument("--shift", choices=("repeat", "insert"), default="repeat",
+                        help="the loop's warm start (default: repeat, which docs/performance.md's table was measured with; "
+                             "poseopt's default is insert)")
     args = parser.parse_args()
-    nlp, task, x0, _ = setup(args.method, {})
+    nlp, task, x0, _ = setup(args.method, {"shift": args.shift})
     task.max_steps = args.steps
     solver = IpoptSolver(nlp)
     solves = recording(solver)

@@ -268,7 +268,7 @@ def test_sigint_to_compare_running_methods_side_by_side(short_scenario, tmp_path
     while time.monotonic() < deadline and proc.poll() is None:
         text = b"".join(seen).decode(errors="replace")
         done = {m: max(int(k) for k in re.findall(rf"(?<![\w-]){m}: steps:[^|]*\|[^|]*\|\s*(\d+)/", text) or ["0"])
-                for m in ("mppo", "mppo-3joint")}
+                for m in ("mppo", "smppo")}
         if min(done.values()) >= 2:
             proc.send_signal(signal.SIGINT)
             break
@@ -277,11 +277,11 @@ def test_sigint_to_compare_running_methods_side_by_side(short_scenario, tmp_path
     reader.join(timeout=10)
     err = b"".join(seen).decode(errors="replace")
     assert "Traceback" not in err
-    for method in ("mppo", "mppo-3joint"):  # the two started first (the longest), both stopped part-way and kept
+    for method in ("mppo", "smppo"):  # the two started first, both stopped part-way and kept
         assert f"poseopt: interrupted: {method}: wrote what was done" in err
         s = _summary(out / method)
         assert s["status"] == "interrupted" and s["steps"] >= 2 and s["max_error_m"] < 1e-8
-    assert not (out / "ik").exists() and not (out / "smppo").exists()  # never started
+    assert not (out / "ik").exists() and not (out / "mppo-3joint").exists()  # never started
     table = (out / "comparison.txt").read_text()
-    assert "mppo (interrupted)" in table and "mppo-3joint (interrupted)" in table
+    assert "mppo (interrupted)" in table and "smppo (interrupted)" in table
     assert not list(out.rglob(".*.tmp"))

@@ -67,9 +67,10 @@ def _cores() -> int:
 
 
 OK_STATUS = ("converged", "Solve_Succeeded", "Solved_To_Acceptable_Level")
-# compare --jobs: the order methods are started in, the longest first (on the reference: C, C on 3
-# joints and D take minutes, in this order; B and A seconds), so that side by side they end together
-LONGEST_FIRST = ("mppo", "mppo-3joint", "smppo", "energy-ik", "ik")
+# compare --jobs: the order methods are started in, so that side by side they end together (on the
+# reference, 2 cores: C 164 s then C on 3 joints 148 s in one process, D 211 s then B and A in the
+# other: 5.3 min; C, C 3 joints, D in that order took 6.3 min, D waiting for C)
+LONGEST_FIRST = ("mppo", "smppo", "mppo-3joint", "energy-ik", "ik")
 
 
 def _warn_limits(method: str, summary: dict) -> None:
