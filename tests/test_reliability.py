@@ -258,8 +258,10 @@ def test_sigint_to_compare_running_methods_side_by_side(short_scenario, tmp_path
     their own) once both running methods show steps done: each keeps what it applied, the table
     says so, nothing later is started, exit code 130, no traceback."""
     out = tmp_path / "out"
+    # C 600 steps, D at most 0.05 m/s: both still running when the signal comes
+    slow = _derived(tmp_path, short_scenario, "[timing]\nduration = 30.0\n[methods.smppo]\nfeed_max = 0.05\n")
     env = dict(os.environ, POSEOPT_PROGRESS="1")
-    proc = subprocess.Popen([sys.executable, "-m", "poseopt.cli", "compare", str(short_scenario), "--out", str(out),
+    proc = subprocess.Popen([sys.executable, "-m", "poseopt.cli", "compare", str(slow), "--out", str(out),
                              "--jobs", "2"], stderr=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
     seen: list[bytes] = []
     reader = threading.Thread(target=lambda: seen.extend(iter(lambda: proc.stderr.read(1), b"")), daemon=True)
