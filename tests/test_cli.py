@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from poseopt.cli import main
 from poseopt.methods.collocation import Collocation
@@ -111,3 +112,13 @@ def test_shipped_example_scenario_validates(capsys):
     example = Path(__file__).resolve().parents[1] / "examples" / "short_l.toml"
     assert main(["validate", str(example)]) == 0
     assert "every path point within reach" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("jobs", ["0", "-1", "two", "1.5"])
+def test_compare_refuses_a_bad_jobs_count(jobs, tmp_path, capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["compare", "paper", "--out", str(tmp_path / "out"), "--jobs", jobs])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert f"argument --jobs: must be a whole number >= 1, got '{jobs}'" in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()  # nothing started
