@@ -278,7 +278,7 @@ def test_sigint_to_compare_running_methods_side_by_side(short_scenario, tmp_path
     assert proc.wait(timeout=180) == 130
     reader.join(timeout=10)
     err = b"".join(seen).decode(errors="replace")
-    assert "Traceback" not in err
+    assert "Traceback" not in err, err
     for method in ("mppo", "smppo"):  # the two started first, both stopped part-way and kept
         assert f"poseopt: interrupted: {method}: wrote what was done" in err
         s = _summary(out / method)
@@ -287,3 +287,22 @@ def test_sigint_to_compare_running_methods_side_by_side(short_scenario, tmp_path
     table = (out / "comparison.txt").read_text()
     assert "mppo (interrupted)" in table and "smppo (interrupted)" in table
     assert not list(out.rglob(".*.tmp"))
+
+
+def test_an_interrupt_casadi_wraps_in_a_runtime_error_is_taken_as_ctrl_c():
+    """A SIGINT that lands while CasADi (not IPOPT) has control comes back from the solver call as
+    a RuntimeError naming the KeyboardInterrupt the handler raised (seen in a compare worker): an
+    abortable block takes it as the Ctrl-C it is; any other RuntimeError, or one without a
+    pending Ctrl-C, still propagates."""
+    from poseopt.interrupt import trap
+
+    with trap() as ctrl_c:
+        with ctrl_c.abortable():
+            ctrl_c.requested = True  # what the handler records before it raises
+            raise RuntimeError("Error in Function::call for 'mppo_horizon' [IpoptInterface]: KeyboardInterrupt")
+    assert ctrl_c.requested
+    for requested, text in ((False, "... KeyboardInterrupt"), (True, "Error in Function::call: Invalid_Number")):
+        with trap() as ctrl_c, pytest.raises(RuntimeError):
+            with ctrl_c.abortable():
+                ctrl_c.requested = requested
+                raise RuntimeError(text)

@@ -1,8 +1,9 @@
 """Ctrl-C (SIGINT) during a long run: stop at the next safe point and keep what is done.
 
 CasADi catches an interrupt inside an IPOPT solve itself (the solve returns with
-``NonIpopt_Exception_Thrown``, and Python never sees a KeyboardInterrupt), so a loop cannot just
-catch KeyboardInterrupt.  :func:`trap` installs a SIGINT handler for the duration of a loop that
+``NonIpopt_Exception_Thrown``, and Python never sees a KeyboardInterrupt), or, when it lands
+while CasADi itself has control, raises it as a RuntimeError naming the KeyboardInterrupt; so a
+loop cannot just catch KeyboardInterrupt.  :func:`trap` installs a SIGINT handler for the duration of a loop that
 records the request; inside :meth:`Trap.abortable` it also raises, which aborts a running solve.
 The loop then checks :attr:`Trap.requested` and stops before applying anything from the aborted
 step.  Outside the main thread (where no handler can be installed) Ctrl-C behaves as usual.
@@ -36,6 +37,11 @@ class Trap:
             yield
         except KeyboardInterrupt:
             self.requested = True
+        except RuntimeError as err:  # the KeyboardInterrupt raised inside a CasADi call, wrapped by CasADi
+            # ("Error in Function::call for 'mppo_horizon' [IpoptInterface] ...: KeyboardInterrupt"): seen when
+            # the signal lands while CasADi, not IPOPT, has control
+            if not (self.requested and "KeyboardInterrupt" in str(err)):
+                raise
         finally:
             self._abortable = False
 
