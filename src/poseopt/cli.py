@@ -68,8 +68,8 @@ def _cores() -> int:
 
 OK_STATUS = ("converged", "Solve_Succeeded", "Solved_To_Acceptable_Level")
 # compare --jobs: the order methods are started in, so that side by side they end together (on the
-# reference, 2 cores: C 164 s then C on 3 joints 148 s in one process, D 211 s then B and A in the
-# other: 5.3 min; C, C 3 joints, D in that order took 6.3 min, D waiting for C)
+# reference, 2 cores: C 167 s then C on 3 joints 146 s in one process, D 220 s then B and A in the
+# other: 5.5 min; C, C on 3 joints, D in that order took 6.3 min, D waiting for C)
 LONGEST_FIRST = ("mppo", "smppo", "mppo-3joint", "energy-ik", "ik")
 
 
@@ -248,6 +248,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"poseopt: error: {err}", file=sys.stderr)
         return err.exit_code
     except KeyboardInterrupt:
+        print("poseopt: interrupted before anything was finished; nothing more written", file=sys.stderr)
+        return 130
+    except RuntimeError as err:  # Ctrl-C while CasADi had control (building a solver): CasADi wraps it
+        if "KeyboardInterrupt" not in str(err):
+            raise
         print("poseopt: interrupted before anything was finished; nothing more written", file=sys.stderr)
         return 130
 

@@ -46,6 +46,10 @@ def _worker(source: str, method: str, folder: str, line: int) -> None:
         sys.exit(err.exit_code)
     except KeyboardInterrupt:
         sys.exit(INTERRUPTED)
+    except RuntimeError as err:  # the interrupt landed while CasADi had control (building a solver): wrapped
+        if "KeyboardInterrupt" not in str(err):
+            raise
+        sys.exit(INTERRUPTED)
     sys.exit(0)
 
 
