@@ -306,3 +306,17 @@ def test_an_interrupt_casadi_wraps_in_a_runtime_error_is_taken_as_ctrl_c():
             with ctrl_c.abortable():
                 ctrl_c.requested = requested
                 raise RuntimeError(text)
+
+
+def test_an_interrupt_casadi_wraps_before_any_step_ends_the_run_as_interrupted(short_scenario, tmp_path,
+                                                                               monkeypatch, capsys):
+    def building(*args, **kwargs):  # Ctrl-C while CasADi builds a solver, outside any abortable block
+        raise RuntimeError("Error in Function::Function for 'mppo_horizon' [IpoptInterface]: KeyboardInterrupt")
+
+    monkeypatch.setattr(api, "run", building)
+    assert main(["run", str(short_scenario), "--method", "mppo", "--out", str(tmp_path / "c")]) == 130
+    err = capsys.readouterr().err
+    assert err.startswith("poseopt: interrupted before anything was finished") and "Traceback" not in err
+    monkeypatch.setattr(api, "run", lambda *a, **k: (_ for _ in ()).throw(RuntimeError("a real bug")))
+    with pytest.raises(RuntimeError, match="a real bug"):
+        main(["run", str(short_scenario), "--method", "mppo", "--out", str(tmp_path / "c")])
