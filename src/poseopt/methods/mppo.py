@@ -135,17 +135,27 @@ class HorizonNLP:
         last interval); 0 also for a time-scaled plan whose path parameter would pass the path's end
         L when moved on: such a plan reaches the end within its horizon and ends at rest there, so
         it has no tapering end to keep (and the inserted copy would have to be clipped at L)."""
-        if self.settings.shift != "insert":
-            return 0
-        keep = min(KEEP_END, self.N - 1)
-        if self.n_extra:
+        keep = self._keep_end
+        if keep and self.n_extra:
             b = np.asarray(w, float).reshape(self.N, self.per_interval)
-            i_s = np.arange(self.d) * self.nx + 2 * self.n
-            at = self.N - keep - 1
-            travel = b[at, i_s[-1]] - (b[at - 1, i_s[-1]] if at >= 1 else b[at, i_s[0]])
+            i_s, travel = self._copy_travel(b, keep)
             if b[-1, i_s[-1]] + travel >= self.extra_bounds[0][1]:
                 return 0
         return keep
+
+    @property
+    def _keep_end(self) -> int:
+        """The intervals kept at the end by the settings' ``shift``: KEEP_END for "insert", else 0."""
+        return min(KEEP_END, self.N - 1) if self.settings.shift == "insert" else 0
+
+    def _copy_travel(self, b: np.ndarray, keep: int) -> tuple[np.ndarray, float]:
+        """sMPPO: the indices of s in an interval's block of primal values, and how far s moves
+        along the interval :meth:`shift` copies (the one before the last ``keep``) of the plan ``b``
+        (N, per_interval)."""
+        i_s = np.arange(self.d) * self.nx + 2 * self.n  # s at each collocation point of a block
+        at = self.N - keep - 1
+        start = b[at - 1, i_s[-1]] if at >= 1 else b[at, i_s[0]]
+        return i_s, float(b[at, i_s[-1]] - start)
 
     def shift(self, w: np.ndarray, per: int | None = None, keep: int | None = None,
               path_state: bool = False) -> np.ndarray:
@@ -164,15 +174,13 @@ class HorizonNLP:
         of what follows it moves on by the copy's own travel, so that s keeps going forward.
         """
         per = per or self.per_interval
-        if keep is None:
-            keep = min(KEEP_END, self.N - 1) if self.settings.shift == "insert" else 0
+        keep = self._keep_end if keep is None else keep
         b = np.asarray(w, float).reshape(self.N, per)
         at = self.N - keep - 1  # the interval that is copied: the last one before the kept end
         out = np.vstack([b[1:at + 1], b[at:at + 1], b[at + 1:]])
         if path_state and self.n_extra and keep:
-            i_s = np.arange(self.d) * self.nx + 2 * self.n  # s at each collocation point of a block
-            start = b[at - 1, i_s[-1]] if at >= 1 else b[at, i_s[0]]
-            out[at:, i_s] = np.minimum(out[at:, i_s] + b[at, i_s[-1]] - start, self.extra_bounds[0][1])
+            i_s, travel = self._copy_travel(b, keep)
+            out[at:, i_s] = np.minimum(out[at:, i_s] + travel, self.extra_bounds[0][1])
             # (below L after one shift of a plan kept_end allows; the guard is for repeated shifts)
         return out.ravel()
 
