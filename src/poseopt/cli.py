@@ -12,6 +12,7 @@ from pathlib import Path
 from poseopt import __version__, api
 from poseopt.errors import PoseoptError, SolverError
 from poseopt.feasibility import check_reachable, check_speed, tcp_acceleration_warning
+from poseopt.interrupt import is_wrapped_interrupt
 from poseopt.methods import METHODS
 from poseopt.parallel import run_side_by_side
 from poseopt.report.figures import write_figures
@@ -19,6 +20,7 @@ from poseopt.report.files import read_result, write_atomic, write_result
 from poseopt.report.html import write_html_report
 from poseopt.report.tables import comparison_table
 from poseopt.scenario import load_scenario
+from poseopt.trajectory import UNFINISHED
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -166,26 +168,33 @@ def _compare(args: argparse.Namespace) -> int:
     return code
 
 
+def _tabled(method: str, result, folder: Path, results: list, summaries: dict) -> int | None:
+    """Add ``result`` to the comparison (as "method (status)" if it did not finish, else with its
+    warnings); the exit code of a run that did not finish (said in one line), else None."""
+    s = result.summary()
+    stopped = _stopped(method, s, folder)
+    summaries[method if stopped is None else f"{method} ({s['status']})"] = s
+    if stopped is None:
+        _warn_limits(method, s)
+    results.append(result)
+    return stopped
+
+
 def _compare_in_turn(args: argparse.Namespace, scenario, reused: dict) -> tuple[list, dict, int]:
-    """The methods one after the other in this process; stops at the first one that did not finish."""
+    """The methods one after the other in this process; stops at the first one that did not finish
+    (keeping the table and report of the finished ones, and that one's part)."""
     summaries, results = {}, []
-    code = 0
     for method in METHODS:
         folder = args.out / method
         result = reused.get(method)
         if result is None:
             result = api.run(scenario, method)
             write_result(result, folder)
-            if (code := _stopped(method, result.summary(), folder) or 0):
-                # keep what is done: the table and report of the finished methods, and this one's part
-                results.append(result)
-                summaries[f"{method} ({result.summary()['status']})"] = result.summary()
-                break
-        write_figures([result], folder)
-        results.append(result)
-        summaries[method] = result.summary()
-        _warn_limits(method, summaries[method])
-    return results, summaries, code
+        if result.summary()["status"] not in UNFINISHED:
+            write_figures([result], folder)
+        if (code := _tabled(method, result, folder, results, summaries)) is not None:
+            return results, summaries, code
+    return results, summaries, 0
 
 
 def _compare_side_by_side(args: argparse.Namespace, scenario, reused: dict, todo: list[str],
@@ -202,7 +211,7 @@ def _compare_side_by_side(args: argparse.Namespace, scenario, reused: dict, todo
         if method in reused:
             result = reused[method]
             write_figures([result], folder)
-        elif codes.get(method) == 0:
+        elif codes.get(method) == 0:  # its figures were written by its worker
             result = read_result(folder, scenario, method, finished_only=False)
             if result is None:
                 print(f"poseopt: error: {method}: its result in {folder} could not be read back (was the scenario "
@@ -215,14 +224,8 @@ def _compare_side_by_side(args: argparse.Namespace, scenario, reused: dict, todo
                     print(f"poseopt: interrupted: {method}: before anything was done; nothing written", file=sys.stderr)
                 code = code or codes[method]
             continue
-        s = result.summary()
-        if (stopped := _stopped(method, s, folder)) is not None:
-            code = code or stopped
-            summaries[f"{method} ({s['status']})"] = s
-        else:
-            summaries[method] = s
-            _warn_limits(method, s)
-        results.append(result)
+        stopped = _tabled(method, result, folder, results, summaries)
+        code = code or stopped or 0
     return results, summaries, code
 
 
@@ -247,11 +250,8 @@ def main(argv: list[str] | None = None) -> int:
     except PoseoptError as err:
         print(f"poseopt: error: {err}", file=sys.stderr)
         return err.exit_code
-    except KeyboardInterrupt:
-        print("poseopt: interrupted before anything was finished; nothing more written", file=sys.stderr)
-        return 130
-    except RuntimeError as err:  # Ctrl-C while CasADi had control (building a solver): CasADi wraps it
-        if "KeyboardInterrupt" not in str(err):
+    except (KeyboardInterrupt, RuntimeError) as err:  # (wrapped by CasADi if it landed while a solver was built)
+        if isinstance(err, RuntimeError) and not is_wrapped_interrupt(err):
             raise
         print("poseopt: interrupted before anything was finished; nothing more written", file=sys.stderr)
         return 130

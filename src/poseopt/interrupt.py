@@ -37,13 +37,18 @@ class Trap:
             yield
         except KeyboardInterrupt:
             self.requested = True
-        except RuntimeError as err:  # the KeyboardInterrupt raised inside a CasADi call, wrapped by CasADi
-            # ("Error in Function::call for 'mppo_horizon' [IpoptInterface] ...: KeyboardInterrupt"): seen when
-            # the signal lands while CasADi, not IPOPT, has control
-            if not (self.requested and "KeyboardInterrupt" in str(err)):
+        except RuntimeError as err:
+            if not (self.requested and is_wrapped_interrupt(err)):
                 raise
         finally:
             self._abortable = False
+
+
+def is_wrapped_interrupt(err: BaseException) -> bool:
+    """Whether ``err`` is a KeyboardInterrupt as CasADi passes it on when the signal lands while
+    CasADi, not IPOPT, has control: a RuntimeError ("Error in Function::call for 'mppo_horizon'
+    [IpoptInterface] ...: KeyboardInterrupt")."""
+    return isinstance(err, RuntimeError) and "KeyboardInterrupt" in str(err)
 
 
 @contextmanager
@@ -60,4 +65,4 @@ def trap() -> Iterator[Trap]:
         signal.signal(signal.SIGINT, previous)
 
 
-__all__ = ["Trap", "trap"]
+__all__ = ["Trap", "is_wrapped_interrupt", "trap"]

@@ -31,23 +31,23 @@ def _worker(source: str, method: str, folder: str, line: int) -> None:
     os.environ["POSEOPT_PROGRESS_LINE"] = str(line)  # one progress-bar line per running worker
     from poseopt import api
     from poseopt.errors import PoseoptError
+    from poseopt.interrupt import is_wrapped_interrupt
     from poseopt.report.figures import write_figures
     from poseopt.report.files import write_result
     from poseopt.scenario import load_scenario
+    from poseopt.trajectory import UNFINISHED
 
     try:
         result = api.run(load_scenario(source), method)
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # what was solved is written whole
         write_result(result, Path(folder))
-        if result.summary()["status"] not in ("interrupted", "failed"):
+        if result.summary()["status"] not in UNFINISHED:
             write_figures([result], Path(folder))
     except PoseoptError as err:
         print(f"poseopt: error: {method}: {err}", file=sys.stderr)
         sys.exit(err.exit_code)
-    except KeyboardInterrupt:
-        sys.exit(INTERRUPTED)
-    except RuntimeError as err:  # the interrupt landed while CasADi had control (building a solver): wrapped
-        if "KeyboardInterrupt" not in str(err):
+    except (KeyboardInterrupt, RuntimeError) as err:  # (wrapped by CasADi if it landed while a solver was built)
+        if isinstance(err, RuntimeError) and not is_wrapped_interrupt(err):
             raise
         sys.exit(INTERRUPTED)
     sys.exit(0)

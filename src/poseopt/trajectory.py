@@ -8,6 +8,9 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
 
+UNFINISHED = ("interrupted", "failed")  # the statuses of a run that stopped before its end
+
+
 def run_status(interrupted: bool, degraded: bool, failed: str = "") -> str:
     """``summary.json``'s ``status``: "failed" (the solver stopped the run early: see ``failure``),
     "interrupted" (Ctrl-C), both covering what was done before; "degraded" (some step or sample

@@ -64,7 +64,7 @@ def read_result(folder: str | Path, scenario: Scenario, method: str, finished_on
     from poseopt.api import SUMMARY_KEYS, Result, robot_for
     from poseopt.evaluate import evaluate
     from poseopt.methods.collocation import Collocation
-    from poseopt.trajectory import CollocationTrajectory, Trajectory
+    from poseopt.trajectory import UNFINISHED, CollocationTrajectory, Trajectory
 
     folder = Path(folder)
     try:
@@ -74,7 +74,7 @@ def read_result(folder: str | Path, scenario: Scenario, method: str, finished_on
         robot = robot_for(scenario, method)
         if (summary.get("method") != method or summary.get("scenario_digest") != scenario.digest
                 or summary.get("poseopt_version") != __version__ or summary.get("status") is None
-                or (finished_only and summary.get("status") in ("interrupted", "failed"))
+                or (finished_only and summary.get("status") in UNFINISHED)
                 or rows[0] != trajectory_columns(robot.names)):
             return None
         data = np.array([[float(v) for v in row] for row in rows[1:]])
