@@ -43,6 +43,30 @@ def _derived(tmp_path: Path, base: Path, text: str, name: str = "derived") -> Pa
 
 
 # ----------------------------------------------------------------------------- Ctrl-C
+def _sigint_once(args: list[str], steps: dict[str, int], timeout: float) -> tuple[int, str]:
+    """``poseopt ARGS`` in a subprocess with its progress bars on, sent SIGINT once every method in
+    ``steps`` shows at least that many steps done (or never, if it ends first or within 240 s);
+    its exit code (waited for up to ``timeout`` s) and everything it wrote to stderr."""
+    env = dict(os.environ, POSEOPT_PROGRESS="1")
+    proc = subprocess.Popen([sys.executable, "-m", "poseopt.cli", *args], stderr=subprocess.PIPE,
+                            stdout=subprocess.PIPE, env=env)
+    seen: list[bytes] = []
+    reader = threading.Thread(target=lambda: seen.extend(iter(lambda: proc.stderr.read(1), b"")), daemon=True)
+    reader.start()
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and proc.poll() is None:
+        text = b"".join(seen).decode(errors="replace")
+        done = {m: max([int(k) for k in re.findall(rf"(?<![\w-]){re.escape(m)}: steps:[^|]*\|[^|]*\|\s*(\d+)/", text)]
+                       or [0]) for m in steps}
+        if all(done[m] >= n for m, n in steps.items()):
+            proc.send_signal(signal.SIGINT)
+            break
+        time.sleep(0.05)
+    code = proc.wait(timeout=timeout)
+    reader.join(timeout=10)
+    return code, b"".join(seen).decode(errors="replace")
+
+
 def test_ctrl_c_during_mppo_keeps_the_applied_steps(short_scenario, tmp_path, monkeypatch, capsys):
     """SIGINT during the 5th solve: the solve is aborted, steps 0-3 are written, exit 130."""
     real, calls = mppo_module.IpoptSolver.solve, []
@@ -87,22 +111,8 @@ def test_ctrl_c_during_ik_keeps_the_samples_done(short_scenario, tmp_path, monke
 def test_sigint_to_a_running_process(short_scenario, tmp_path):
     """The real thing: a subprocess, SIGINT once its progress bar shows three steps done."""
     out = tmp_path / "c"
-    env = dict(os.environ, POSEOPT_PROGRESS="1")
-    proc = subprocess.Popen([sys.executable, "-m", "poseopt.cli", "run", str(short_scenario), "--method", "mppo",
-                             "--out", str(out)], stderr=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
-    seen: list[bytes] = []
-    reader = threading.Thread(target=lambda: seen.extend(iter(lambda: proc.stderr.read(1), b"")), daemon=True)
-    reader.start()
-    deadline = time.monotonic() + 240
-    while time.monotonic() < deadline and proc.poll() is None:
-        done = [int(m) for m in re.findall(r"mppo: steps:[^|]*\|[^|]*\|\s*(\d+)/", b"".join(seen).decode(errors="replace"))]
-        if done and max(done) >= 3:
-            proc.send_signal(signal.SIGINT)
-            break
-        time.sleep(0.05)
-    assert proc.wait(timeout=120) == 130
-    reader.join(timeout=10)
-    err = b"".join(seen).decode(errors="replace")
+    code, err = _sigint_once(["run", str(short_scenario), "--method", "mppo", "--out", str(out)], {"mppo": 3}, 120)
+    assert code == 130
     assert "Traceback" not in err and "poseopt: interrupted: mppo: wrote what was done" in err
     s = _summary(out)
     assert s["status"] == "interrupted" and 3 <= s["steps"] and _rows(out) == 1 + s["steps"] * s["degree"]
@@ -260,24 +270,8 @@ def test_sigint_to_compare_running_methods_side_by_side(short_scenario, tmp_path
     out = tmp_path / "out"
     # C 600 steps, D at most 0.05 m/s: both still running when the signal comes
     slow = _derived(tmp_path, short_scenario, "[timing]\nduration = 30.0\n[methods.smppo]\nfeed_max = 0.05\n")
-    env = dict(os.environ, POSEOPT_PROGRESS="1")
-    proc = subprocess.Popen([sys.executable, "-m", "poseopt.cli", "compare", str(slow), "--out", str(out),
-                             "--jobs", "2"], stderr=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
-    seen: list[bytes] = []
-    reader = threading.Thread(target=lambda: seen.extend(iter(lambda: proc.stderr.read(1), b"")), daemon=True)
-    reader.start()
-    deadline = time.monotonic() + 240
-    while time.monotonic() < deadline and proc.poll() is None:
-        text = b"".join(seen).decode(errors="replace")
-        done = {m: max(int(k) for k in re.findall(rf"(?<![\w-]){m}: steps:[^|]*\|[^|]*\|\s*(\d+)/", text) or ["0"])
-                for m in ("mppo", "smppo")}
-        if min(done.values()) >= 2:
-            proc.send_signal(signal.SIGINT)
-            break
-        time.sleep(0.05)
-    assert proc.wait(timeout=180) == 130
-    reader.join(timeout=10)
-    err = b"".join(seen).decode(errors="replace")
+    code, err = _sigint_once(["compare", str(slow), "--out", str(out), "--jobs", "2"], {"mppo": 2, "smppo": 2}, 180)
+    assert code == 130
     assert "Traceback" not in err, err
     for method in ("mppo", "smppo"):  # the two started first, both stopped part-way and kept
         assert f"poseopt: interrupted: {method}: wrote what was done" in err
