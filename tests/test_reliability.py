@@ -271,15 +271,15 @@ def test_sigint_to_compare_running_methods_side_by_side(short_scenario, tmp_path
     # C 600 steps, D at most 0.05 m/s: both still running when the signal comes
     slow = _derived(tmp_path, short_scenario, "[timing]\nduration = 30.0\n[methods.smppo]\nfeed_max = 0.05\n")
     code, err = _sigint_once(["compare", str(slow), "--out", str(out), "--jobs", "2"], {"mppo": 2, "smppo": 2}, 180)
-    assert code == 130
+    assert code == 130, err
     assert "Traceback" not in err, err
     for method in ("mppo", "smppo"):  # the two started first, both stopped part-way and kept
-        assert f"poseopt: interrupted: {method}: wrote what was done" in err
+        assert f"poseopt: interrupted: {method}: wrote what was done" in err, err
         s = _summary(out / method)
-        assert s["status"] == "interrupted" and s["steps"] >= 2 and s["max_error_m"] < 1e-8
-    assert not (out / "ik").exists() and not (out / "mppo-3joint").exists()  # never started
+        assert s["status"] == "interrupted" and s["steps"] >= 2 and s["max_error_m"] < 1e-8, (s, err)
+    assert not (out / "ik").exists() and not (out / "mppo-3joint").exists(), err  # never started
     table = (out / "comparison.txt").read_text()
-    assert "mppo (interrupted)" in table and "smppo (interrupted)" in table
+    assert "mppo (interrupted)" in table and "smppo (interrupted)" in table, (table, err)
     assert not list(out.rglob(".*.tmp"))
 
 
