@@ -22,6 +22,7 @@ import poseopt
 from poseopt.feasibility import start_pose
 from poseopt.methods.mppo import IpoptSolver, build_horizon_nlp
 from poseopt.methods.receding import FixedTiming, run_receding
+from poseopt.methods.rti import RealTimeIteration
 from poseopt.methods.smppo import ScaledTiming
 
 CONFIGS: dict[str, dict] = {
@@ -42,11 +43,15 @@ CONFIGS: dict[str, dict] = {
     "bound-push1e-6": {"warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6},
     "no-mumps-scaling": {"mumps_permuting_scaling": 0, "mumps_scaling": 0},
     "limited-memory": {"hessian_approximation": "limited-memory"},
-    "casadi-derivatives": {"own_derivatives": False},  # CasADi derives f's and g's derivatives itself (no CSE)
+    "casadi-derivatives": {"own_derivatives": False},
+    "rti-1": {"solver": "rti", "rti_max_iter": 1},  # real-time iterations: 1 Newton step a warm step
+    "rti-2": {"solver": "rti", "rti_max_iter": 2},
+    "rti-3": {"solver": "rti", "rti_max_iter": 3},  # CasADi derives f's and g's derivatives itself (no CSE)
 }
 
 
-SETTINGS = ("shift", "warm_mu_strategy", "warm_mu_init", "kkt_regularization", "tol", "constr_viol_tol")  # keys of a configuration that are MPPO settings, not IPOPT options
+SETTINGS = ("shift", "warm_mu_strategy", "warm_mu_init", "kkt_regularization", "tol", "constr_viol_tol",
+            "solver", "rti_max_iter")  # keys of a configuration that are MPPO settings, not IPOPT options
 
 
 def setup(method: str, options: dict):
@@ -90,6 +95,8 @@ def measure(method: str, steps: int, options: dict) -> dict:
     robot = nlp.robot
     task.max_steps = steps
     solver = IpoptSolver(nlp, options, own_derivatives=own)
+    if nlp.settings.solver == "rti":  # Newton steps on warm steps, this IPOPT for the rest
+        solver = RealTimeIteration(nlp, solver)
     solves = recording(solver)
     started = time.perf_counter()
     run = run_receding(nlp, solver, task, x0, label=method)
@@ -102,6 +109,7 @@ def measure(method: str, steps: int, options: dict) -> dict:
             # per IPOPT iteration: all of it, and the part spent evaluating f, g and their derivatives
             "ms_per_iteration": 1e3 * float(np.median(seconds / np.maximum(iters, 1))),
             "function_share": float(np.median(functions / seconds)),
+            "fallbacks": getattr(solver, "fallbacks", 0),
             "s_end": float(run.states[-1][-1][2 * robot.n]) if method == "smppo" else None}
 
 
@@ -168,9 +176,11 @@ def main() -> None:
         for name in args.configs:
             r = measure(method, args.steps, CONFIGS[name])
             base = base or r
-            extra = f"  s_end {r['s_end']:.4f} m" if r["s_end"] is not None else ""
+            extra = f"  IPOPT fallbacks {r['fallbacks']}" if CONFIGS[name].get("solver") == "rti" else ""
+            extra += f"  s_end {r['s_end']:.4f} m" if r["s_end"] is not None else ""
+            share = f"{r['function_share']:.0%}" if r["function_share"] else "-"  # (IPOPT's timing statistics only)
             print(f"  {name:<28} median {r['median']:7.1f} ms ({r['median'] / base['median']:.2f}x)  p95 {r['p95']:7.1f} ms"
-                  f"  iters {r['iterations']:4.0f} ({r['ms_per_iteration']:.1f} ms each, {r['function_share']:.0%} in"
+                  f"  iters {r['iterations']:4.0f} ({r['ms_per_iteration']:.1f} ms each, {share} in"
                   f" the NLP's functions)  E {r['energy']:9.3f} J ({r['energy'] / base['energy'] - 1:+.4%})"
                   f"{extra}  {r['status']}", flush=True)
 

@@ -98,7 +98,7 @@ BAD = {
     "mppo zero warm mu": (PAPER + '[methods.mppo]\nwarm_mu_init = 0.0\n', None, ["methods.mppo.warm_mu_init", "> 0"]),
     "mppo zero horizon": (PAPER + "[methods.mppo]\nhorizon = 0\n", None, ["methods.mppo.horizon", ">= 1"]),
     "mppo negative h": (PAPER + "[methods.mppo]\nh = -0.025\n", None, ["methods.mppo.h", "> 0 and <= 1 s"]),
-    "mppo unknown key": (PAPER + "[methods.mppo]\nsolver = 3\n", None, ["methods.mppo.solver", "unknown key"]),
+    "mppo unknown key": (PAPER + "[methods.mppo]\nqp_solver = 3\n", None, ["methods.mppo.qp_solver", "unknown key"]),
     "energy-ik negative k0": (PAPER + "[methods.energy-ik]\nk0 = -1.0\n", None, ["methods.energy-ik.k0", ">= 0"]),
     "binary csv": (PAPER + '[path]\nwaypoints = "p.csv"\n', b"\x89PNG\r\n\x1a\n\x00\x00", ["p.csv", "binary"]),
     "latin-1 csv": (PAPER + '[path]\nwaypoints = "p.csv"\n', b"x,y\n1.5,0.8\n1.8,0.8\xe9\n", ["p.csv", "UTF-8"]),

@@ -14,6 +14,7 @@ from poseopt.errors import PoseoptError, SolverError
 from poseopt.feasibility import check_reachable, check_speed, tcp_acceleration_warning
 from poseopt.interrupt import is_wrapped_interrupt
 from poseopt.methods import METHODS
+from poseopt.methods.rti import RTI_STATUS
 from poseopt.parallel import run_side_by_side
 from poseopt.report.figures import write_figures
 from poseopt.report.files import read_result, write_atomic, write_result
@@ -68,7 +69,7 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
-OK_STATUS = ("converged", "Solve_Succeeded", "Solved_To_Acceptable_Level")
+OK_STATUS = ("converged", "Solve_Succeeded", "Solved_To_Acceptable_Level", RTI_STATUS)
 # compare --jobs: the order methods are started in, so that side by side they end together (on the
 # reference, 2 cores: C 167 s then C on 3 joints 146 s in one process, D 220 s then B and A in the
 # other: 5.5 min; C, C on 3 joints, D in that order took 6.3 min, D waiting for C)

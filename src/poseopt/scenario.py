@@ -78,6 +78,8 @@ class MPPOSettings:
     warm_mu_strategy: str = "monotone"  # IPOPT's barrier update on warm starts: "adaptive" | "monotone" (docs/performance.md)
     warm_mu_init: float = 1e-6  # IPOPT's first barrier parameter on warm starts
     kkt_regularization: str = "always"  # IPOPT's constraint-block regularisation: "always" (perturb_always_cd) | "as-needed"
+    solver: str = "ipopt"  # warm steps: "ipopt" (converged to tol) | "rti" (real-time iterations, methods/rti.py)
+    rti_max_iter: int = 2  # "rti": Newton steps per warm step at most (then IPOPT, if not near enough)
 
 
 @dataclass(frozen=True)
@@ -161,6 +163,8 @@ def _mppo_settings(c: _Table, m: MPPOSettings, cls: type = MPPOSettings, **extra
         warm_mu_strategy=c.string("warm_mu_strategy", m.warm_mu_strategy, choices=("monotone", "adaptive")),
         warm_mu_init=c.number("warm_mu_init", m.warm_mu_init, gt=0.0, le=1.0),
         kkt_regularization=c.string("kkt_regularization", m.kkt_regularization, choices=("always", "as-needed")),
+        solver=c.string("solver", m.solver, choices=("ipopt", "rti")),
+        rti_max_iter=c.integer("rti_max_iter", m.rti_max_iter, ge=1, le=100),
         **extra,
     )
 

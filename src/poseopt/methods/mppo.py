@@ -391,6 +391,7 @@ class Solution:
     seconds: float
     stats: dict[str, Any] = field(default_factory=dict)
     barrier_retried: bool = False  # a warm solve with the monotone barrier failed and was redone with the adaptive one
+    feasible_intervals: int | None = None  # leading intervals that meet the constraints (None: all; see rti.py)
 
     @property
     def applicable(self) -> bool:
@@ -497,9 +498,20 @@ def mppo(robot: Robot, drives: DriveModel, path, timing, q0: np.ndarray, setting
     return assemble(nlp, run, timing.s, lambda t: timing.evaluate(t)[1], method, time.perf_counter() - started)
 
 
+def horizon_solver(nlp: HorizonNLP):
+    """The settings' solver for the loop's steps: IPOPT, or real-time iterations (IPOPT for cold starts)."""
+    if nlp.settings.solver == "rti":
+        from poseopt.methods.rti import RealTimeIteration  # (imports this module)
+        return RealTimeIteration(nlp)
+    return IpoptSolver(nlp)
+
+
 def receding(nlp: HorizonNLP, task: HorizonTask, x0: np.ndarray, method: str) -> RecedingResult:
-    """IPOPT in the receding-horizon loop; an error if not even the first step could be applied."""
-    run = run_receding(nlp, IpoptSolver(nlp), task, x0, label=method)
+    """The settings' solver in the receding-horizon loop; an error if not even the first step could be applied."""
+    solver = horizon_solver(nlp)
+    run = run_receding(nlp, solver, task, x0, label=method)
+    run.rti_fallbacks = getattr(solver, "fallbacks", 0)
+    run.rti_end_phase = getattr(solver, "end_phase", 0)
     if not run.states:  # stopped before the first step was applied: nothing to keep
         if run.failed:
             raise SolverError(f"{method}: {run.failed}; nothing was saved")
@@ -544,7 +556,12 @@ def assemble(nlp: HorizonNLP, run, s_of_t, sd_of_t, method: str, solve_time: flo
         "steps": k_count,
         "step_ms": {"median": float(np.median(step_ms)), "p95": float(np.percentile(step_ms, 95)),
                     "max": float(step_ms.max())},
+        "solver": nlp.settings.solver,  # "ipopt", or "rti": Newton steps on warm steps (IPOPT's where they fall back)
+        # (per step: IPOPT's iterations, or with "rti" the Newton steps, plus IPOPT's where it fell back)
         "ipopt_iterations": {"median": float(np.median(run.iterations)), "max": int(max(run.iterations))},
+        **({"rti_fallbacks": run.rti_fallbacks, "rti_end_phase_steps": run.rti_end_phase,
+            "rti_max_iter": nlp.settings.rti_max_iter}
+           if nlp.settings.solver == "rti" else {}),
         "solver_status": dict(run.status),
         "retried_steps": run.retried,
         "barrier_retried_steps": run.barrier_retried,  # warm solves redone with IPOPT's adaptive barrier update

@@ -7,7 +7,8 @@ first interval, and shift.  A failed step is retried once from a cold initial gu
 pseudo-inverse IK along the horizon, with a larger iteration budget), and where the rest
 required after the path's end is what makes it fail, with rest required later (the task's
 ``relax``: "stop it by T where the limits allow, otherwise let it settle"); if that fails too, the
-previous solution's next interval is applied and the step flagged.  While the loop applies such a
+previous solution's next interval is applied and the step flagged (of a real-time iteration's
+plan only the leading intervals that meet the constraints: ``Solution.feasible_intervals``).  While the loop applies such a
 fallback plan, each step is solved from a cold start only: the warm start would be the same
 plan that just failed, shifted once more (on the 3-joint reference, where 65 steps at the corner
 P2 are infeasible, those warm solves took 3-5 s each to fail -- 200 monotone iterations and an
@@ -60,6 +61,8 @@ class RecedingResult:
     rest_relaxed: int = 0  # times the rest requirement was moved later because a step was infeasible
     barrier_retried: int = 0  # warm solves redone with IPOPT's adaptive barrier update (see IpoptSolver.solve)
     fallback_cold_starts: int = 0  # steps after a fallback, solved from a cold start only (see the module doc)
+    rti_fallbacks: int = 0  # solver "rti": warm steps its Newton steps left too far from the path, solved by IPOPT
+    rti_end_phase: int = 0  # solver "rti": warm steps of the end phase (rest required), solved by IPOPT
 
 
 def ik_states(nlp: HorizonNLP, terms: IKTerms, x0: np.ndarray, references: np.ndarray,
@@ -273,7 +276,7 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
             result.status[sol.status] += 1
             if sol.success:
                 previous, offset = sol, 0
-            elif previous is not None and offset + 1 < big_n:  # apply the previous plan's next interval
+            elif previous is not None and offset + 1 < _feasible(previous, big_n):  # the previous plan's next interval
                 offset += 1
                 result.fallback_steps.append(step)
             elif not sol.applicable:  # nothing sane to apply (NaN): stop, keep what was applied
@@ -313,6 +316,13 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
     if hasattr(bar, "close"):
         bar.close()
     return result
+
+
+def _feasible(plan: Solution, big_n: int) -> int:
+    """How many of a plan's intervals a fallback may apply: those that meet the constraints (all of
+    a converged IPOPT plan; of a real-time iteration's, the leading ones within constr_viol_tol --
+    its later intervals are a prediction, mm off the path near the horizon's end)."""
+    return big_n if plan.feasible_intervals is None else min(big_n, plan.feasible_intervals)
 
 
 def interval_energy(nlp: HorizonNLP, states: np.ndarray, controls: np.ndarray, part: int = 0) -> float:

@@ -1,0 +1,287 @@
+"""Real-time iterations on a :class:`~poseopt.methods.mppo.HorizonNLP`: a few Newton steps a
+receding-horizon step instead of a converged IPOPT solve (``solver = "rti"``, issue 6).
+
+Each warm step starts, as IPOPT's warm start does, from the last plan shifted by one interval,
+primal and dual, and takes at most ``rti_max_iter`` primal-dual Newton steps on the barrier
+problem of the horizon NLP (the step IPOPT computes at a fixed barrier parameter mu):
+
+    [ W + Sigma + delta I   J' ] [ dw  ]     [ grad f + J' lam - mu / (w - l) + mu / (u - w) ]
+    [ J                     -D ] [ dlam ] = -[ g - s                                           ]
+
+with W the exact Hessian of the Lagrangian f + lam' g, Sigma = z_l / (w - l) + z_u / (u - w)
+from the bounds' multipliers, D = eps for the equalities and (s - l_g) / z_g for the one-sided
+rows (sMPPO's s_j - s_{j-1} >= 0, with slacks s), and the fraction-to-the-boundary rule for
+the step length (no line search: the shifted plan is one interval's drift from the last optimum,
+the region where Newton's method converges).  The KKT matrix keeps one sparsity pattern for the
+whole run, so it is ordered (AMD) once and factorised by QDLDL at every iteration.  Variables
+fixed by their bounds (rest at the interval boundaries after the task's end) get a large
+diagonal entry and no step.
+
+A step has converged far enough to be applied when its first interval -- the one applied --
+satisfies the constraints to ``constr_viol_tol`` (servo residual in mm, dynamics residual per
+max effort, as IPOPT's), and the plan after it to ``RTI_HORIZON_VIOL`` but for its last
+``RTI_TAIL`` intervals: those are a prediction that later steps refine (an interval gets
+N_h - 1 Newton steps before it is applied), and one Newton step leaves most there (on the
+reference up to 16 mm of servo residual, against 1e-10 in the first interval).  Measured on the
+reference (docs/performance.md): the whole horizon within 1e-2 sent 14 % of C's steps to IPOPT,
+all for the last four intervals; no check after the first interval let the end phase, where
+rest and the end of the credit change the NLP from step to step, drift to an ending 13 % worse.
+A step not near enough is solved by IPOPT from the same warm start (``fallbacks``), and cold
+starts (the first step, retries) are always IPOPT's.
+
+The end phase is IPOPT's too: from the step whose horizon reaches the task's end, rest is
+required (bounds fix the speeds at the interval boundaries after it) and the terminal credit
+is off, so the NLP changes from one step to the next by more than the shift; the Newton steps
+then follow a plan that is no longer near the optimum.  Seen on the short test path (3 s, the
+end phase a seventh of the run): the energy 3.4 % over IPOPT's with Newton steps there, all of
+it after t = 2.5 s.  A step whose bounds fix a variable is therefore solved by IPOPT
+(``end_phase``).
+
+When a step fails and the loop falls back on the last plan, it applies only the leading
+intervals of a Newton-step plan that meet the constraints (``Solution.feasible_intervals``):
+the rest is a prediction off the path.  Measured on the 3-joint reference, whose corner P2 no
+motion can follow for 65 steps: falling back on the whole plan left the path by up to 3.7 mm
+(RMSE 1.1e-4 m); with only its feasible intervals the path is held to 3e-11 m RMSE.  But the
+run there costs more than with IPOPT (E +31 %, E − ΔV +4.7 %: docs/performance.md): a
+Newton-step plan's tail is not a feasible continuation, so the run reached the corner in a
+state IPOPT found no feasible plan from, one step before the corner's infeasible steps, where
+IPOPT's own run still had a converged 65-interval plan to fall back on.  This is why "rti" is
+not the default.
+"""
+from __future__ import annotations
+
+import time
+
+import casadi as ca
+import numpy as np
+import qdldl
+import scipy.sparse as sp
+
+from poseopt.methods.mppo import HorizonNLP, IpoptSolver, Solution
+
+RTI_MU = 1e-6  # the barrier parameter of every Newton step (IPOPT's warm_mu_init on warm starts)
+RTI_HORIZON_VIOL = 1e-2  # largest constraint violation left in an applied plan but for its last RTI_TAIL intervals
+RTI_TAIL = 4  # the horizon's last intervals, left out of that check (where one Newton step leaves the most)
+PRIMAL_REG = 1e-8  # delta: keeps the Hessian block quasi-definite where W + Sigma is singular
+DUAL_REG = 1e-8  # eps: the equalities' diagonal entry (near-dependent servo constraints at rest)
+FIXED_WEIGHT = 1e12  # diagonal entry of a variable its bounds fix (its step is then ~ 1e-12 x its gradient)
+TO_BOUNDARY = 0.995  # fraction-to-the-boundary factor (IPOPT's tau_min)
+RTI_STATUS = "RTI_Step"  # a step's status (solver_status) when its Newton steps were applied
+
+
+class RealTimeIteration:
+    """Newton steps on the barrier KKT system of a horizon NLP, with IPOPT for cold starts and as
+    the fallback; the same ``solve`` interface as :class:`IpoptSolver` (the loop does not know which)."""
+
+    def __init__(self, nlp: HorizonNLP, ipopt: IpoptSolver | None = None) -> None:
+        self.nlp = nlp
+        self.max_iter = nlp.settings.rti_max_iter
+        self.ipopt = ipopt or IpoptSolver(nlp)
+        self.fallbacks = 0  # warm steps the Newton steps did not bring near enough: solved by IPOPT
+        self.end_phase = 0  # warm steps in the end phase (bounds fixing variables): IPOPT's
+        lbg, ubg = nlp.lbg, nlp.ubg
+        self.equality = lbg == ubg
+        self.lower = ~self.equality & np.isfinite(lbg) & ~np.isfinite(ubg)  # g >= lbg rows (sMPPO)
+        if np.any(~self.equality & ~self.lower):
+            raise NotImplementedError("real-time iterations handle equalities and g >= lbg rows only")
+        terms, g_fun = self._functions(nlp)
+        self._terms, self._g = _Evaluation(terms), _Evaluation(g_fun)
+        self._pattern, self._at = self._kkt_pattern()
+        self._factor: qdldl.Solver | None = None
+
+    # ------------------------------------------------------------------ set-up
+    @staticmethod
+    def _functions(nlp: HorizonNLP) -> tuple[ca.Function, ca.Function]:
+        """(w, p, lam) -> (grad of the Lagrangian, g, the nonzeros of dg/dw, those of the upper
+        triangle of its Hessian), one call a Newton step; and (w, p) -> g.  An MX graph over the
+        NLP's own derivative functions (the ones IPOPT gets), so nothing is derived twice."""
+        d = nlp.derivatives
+        x, p = ca.MX.sym("w", nlp.x.numel()), ca.MX.sym("p", nlp.p.numel())
+        lam = ca.MX.sym("lam", nlp.g.numel())
+        grad_f = d["grad_f"](x, p)[1]
+        g, jac = d["jac_g"](x, p)
+        hess = d["hess_lag"](x, p, 1.0, lam)
+        terms = ca.Function("rti_terms", [x, p, lam], [grad_f + ca.mtimes(jac.T, lam), g, jac.nz[:], hess.nz[:]])
+        return terms, ca.Function("rti_g", [nlp.x, nlp.p], [nlp.g])
+
+    def _kkt_pattern(self) -> tuple[sp.csc_matrix, dict[str, np.ndarray]]:
+        """The upper triangle of the KKT matrix as one fixed pattern, and where in its nonzeros the
+        Hessian's, the Jacobian's (transposed) and the two diagonals' entries go."""
+        nlp = self.nlp
+        n, m = nlp.x.numel(), nlp.g.numel()
+        h_rows, h_cols = _coordinates(nlp.derivatives["hess_lag"].sparsity_out(0))
+        j_rows, j_cols = _coordinates(nlp.derivatives["jac_g"].sparsity_out(1))
+        parts = {"hess": (h_rows, h_cols), "diag_x": (np.arange(n), np.arange(n)),
+                 "jac": (j_cols, n + j_rows), "diag_g": (n + np.arange(m), n + np.arange(m))}
+        rows = np.concatenate([r for r, _ in parts.values()])
+        cols = np.concatenate([c for _, c in parts.values()])
+        pattern = sp.csc_matrix((np.ones(len(rows)), (rows, cols)), shape=(n + m, n + m))
+        pattern.sum_duplicates()
+        pattern.sort_indices()
+        # position of entry (r, c) in the pattern's nonzeros: its column's range, searched for r
+        def positions(r: np.ndarray, c: np.ndarray) -> np.ndarray:
+            starts = pattern.indptr[c]
+            out = np.empty(len(r), dtype=np.int64)
+            for i, (row, col, start) in enumerate(zip(r, c, starts)):
+                out[i] = start + np.searchsorted(pattern.indices[start:pattern.indptr[col + 1]], row)
+            return out
+        return pattern, {name: positions(r, c) for name, (r, c) in parts.items()}
+
+    # ------------------------------------------------------------------ a step
+    def solve(self, guess: np.ndarray, p: np.ndarray, lbx: np.ndarray, ubx: np.ndarray,
+              lam_x: np.ndarray | None = None, lam_g: np.ndarray | None = None) -> Solution:
+        """Newton steps from a warm start (``lam_x``, ``lam_g`` given); IPOPT for a cold start."""
+        if lam_x is None or lam_g is None:
+            return self.ipopt.solve(guess, p, lbx, ubx)
+        if np.any(lbx == ubx):  # the end phase: IPOPT, converged (see the module doc)
+            self.end_phase += 1
+            return self.ipopt.solve(guess, p, lbx, ubx, lam_x, lam_g)
+        started = time.perf_counter()
+        w, lam, z_l, z_u, iterations, violation = self.newton(guess, p, lbx, ubx, lam_x, lam_g)
+        if np.all(np.isfinite(w)) and self._near(violation):
+            per = self.nlp.constraints_per_interval
+            within = violation.reshape(self.nlp.N, per).max(axis=1) <= self.nlp.settings.constr_viol_tol
+            return Solution(x=w, lam_x=z_u - z_l, lam_g=lam, status=RTI_STATUS, success=True,
+                            iterations=iterations, seconds=time.perf_counter() - started,
+                            feasible_intervals=int(np.argmin(within)) if not within.all() else self.nlp.N)
+        self.fallbacks += 1  # not near enough: IPOPT from the same warm start
+        sol = self.ipopt.solve(guess, p, lbx, ubx, lam_x, lam_g)
+        sol.iterations += iterations
+        sol.seconds = time.perf_counter() - started
+        return sol
+
+    def kkt(self, hess: np.ndarray, jac: np.ndarray, sigma: np.ndarray, diag_g: np.ndarray,
+            data: np.ndarray | None = None) -> sp.csc_matrix:
+        """The upper triangle of [[W + diag(sigma), J'], [J, -diag(diag_g)]] in the fixed pattern,
+        from the nonzeros of W's upper triangle and of J (as the NLP's derivative functions give them)."""
+        data = np.empty(self._pattern.nnz) if data is None else data
+        data[:] = 0.0  # (the four parts' positions are disjoint but for the Hessian's diagonal)
+        data[self._at["hess"]] = hess
+        data[self._at["diag_x"]] += sigma
+        data[self._at["jac"]] = jac
+        data[self._at["diag_g"]] = -diag_g
+        return sp.csc_matrix((data, self._pattern.indices, self._pattern.indptr), shape=self._pattern.shape)
+
+    def _step(self, hess, jac, sigma, diag_g, data, rhs) -> np.ndarray | None:
+        """The Newton step (None if the KKT matrix could not be factorised)."""
+        if not self._factorise(hess, jac, sigma, diag_g, data):
+            return None
+        step = self._factor.solve(rhs)
+        return step if np.all(np.isfinite(step)) else None
+
+    def _factorise(self, hess, jac, sigma, diag_g, data) -> bool:
+        """LDL' of the KKT matrix (QDLDL, no pivoting: the AMD ordering of the pattern is found
+        once).  A zero pivot (QDLDL raises; seen on sMPPO, where the one-sided rows' entries reach
+        1e8 and a 1e-8 regularisation is lost to rounding) is met as IPOPT meets a singular
+        system: both diagonal blocks regularised more, by 1e-6, then 1e-4; False if even that fails."""
+        for extra in (0.0, 1e-6, 1e-4):
+            kkt = self.kkt(hess, jac, sigma + extra, diag_g + extra * self.equality, data)
+            try:
+                if self._factor is None:
+                    self._factor = qdldl.Solver(kkt, upper=True)
+                else:
+                    self._factor.update(kkt, upper=True)
+                return True
+            except RuntimeError:  # "Input matrix is not quasi-definite" (a zero pivot)
+                self._factor = None
+        return False
+
+    def _near(self, violation: np.ndarray) -> bool:
+        """Near enough to apply: the first interval (the one the loop applies) within
+        ``constr_viol_tol``, the plan but for its last RTI_TAIL intervals within RTI_HORIZON_VIOL."""
+        per = self.nlp.constraints_per_interval
+        applied, planned = violation[:per], violation[: max(per, len(violation) - RTI_TAIL * per)]
+        return bool(applied.max() <= self.nlp.settings.constr_viol_tol and planned.max() <= RTI_HORIZON_VIOL)
+
+    def newton(self, guess, p, lbx, ubx, lam_x, lam_g, max_iter: int | None = None, until_near: bool = True):
+        """Up to ``max_iter`` (default the settings' ``rti_max_iter``) primal-dual Newton steps at
+        barrier parameter RTI_MU (module doc), stopping once near enough to apply (``until_near``);
+        the iterate, its constraints' and its bounds' lower and upper multipliers, the iterations
+        taken and the constraint violation per row.  ``steps`` then holds each step's largest
+        change of a variable (for tests of the convergence rate)."""
+        mu = RTI_MU
+        n = len(guess)
+        fixed = lbx == ubx
+        has_l, has_u = np.isfinite(lbx) & ~fixed, np.isfinite(ubx) & ~fixed
+        # strictly inside the bounds (IPOPT's warm_start_bound_push), fixed variables at their value
+        push = np.minimum(1e-9 * np.maximum(1.0, np.abs(guess)), 0.5 * np.where(has_l & has_u, ubx - lbx, np.inf))
+        w = np.clip(guess, np.where(has_l, lbx + push, -np.inf), np.where(has_u, ubx - push, np.inf))
+        w[fixed] = lbx[fixed]
+        s_l, s_u = np.where(has_l, w - lbx, 1.0), np.where(has_u, ubx - w, 1.0)
+        z_l = np.where(has_l, np.maximum(np.maximum(-lam_x, 0.0), mu / s_l), 0.0)
+        z_u = np.where(has_u, np.maximum(np.maximum(lam_x, 0.0), mu / s_u), 0.0)
+        lam = np.array(lam_g, float)
+        low, lbg = self.lower, self.nlp.lbg
+        data = np.empty(self._pattern.nnz)
+        violation = np.full(len(lam), np.inf)
+        iterations = 0
+        self.steps: list[float] = []
+        for iterations in range(1, (max_iter or self.max_iter) + 1):
+            grad_l, g, jac, hess = self._terms(w, p, lam)
+            # the one-sided rows' slacks and their multipliers (sMPPO), from g at this iterate
+            slack = np.where(low, np.maximum(g, lbg + 1e-9), g)
+            s_g = np.where(low, slack - lbg, 1.0)
+            z_g = np.where(low, np.maximum(-lam, mu / s_g), 1.0)
+            sigma = np.where(has_l, z_l / s_l, 0.0) + np.where(has_u, z_u / s_u, 0.0) + PRIMAL_REG
+            sigma[fixed] = FIXED_WEIGHT
+            r_x = -(grad_l - np.where(has_l, mu / s_l, 0.0) + np.where(has_u, mu / s_u, 0.0))
+            r_x[fixed] = 0.0
+            r_g = -(g - slack) + np.where(low, s_g / z_g * (lam + mu / s_g), 0.0)
+            r_g[self.equality] = -(g - lbg)[self.equality]
+            step = self._step(hess, jac, sigma, np.where(low, s_g / z_g, DUAL_REG), data, np.concatenate([r_x, r_g]))
+            if step is None:
+                break  # (violation as it was: the step is then IPOPT's)
+            dw, dlam = step[:n], step[n:]
+            dw[fixed] = 0.0
+            dz_l = np.where(has_l, (mu - z_l * s_l - z_l * dw) / s_l, 0.0)
+            dz_u = np.where(has_u, (mu - z_u * s_u + z_u * dw) / s_u, 0.0)
+            ds = np.where(low, s_g / z_g * (lam + dlam + mu / s_g), 0.0)
+            alpha = min(_to_boundary(s_l, dw, has_l), _to_boundary(s_u, -dw, has_u), _to_boundary(s_g, ds, low))
+            alpha_z = min(_to_boundary(z_l, dz_l, has_l), _to_boundary(z_u, dz_u, has_u))
+            w = w + alpha * dw
+            self.steps.append(float(np.abs(alpha * dw).max()))
+            lam = lam + alpha * dlam
+            z_l, z_u = z_l + alpha_z * dz_l, z_u + alpha_z * dz_u
+            s_l, s_u = np.where(has_l, w - lbx, 1.0), np.where(has_u, ubx - w, 1.0)
+            g = self._g(w, p)[0]
+            violation = np.abs(g - np.clip(g, self.nlp.lbg, self.nlp.ubg))
+            if until_near and self._near(violation):
+                break
+        return w, lam, z_l, z_u, iterations, violation
+
+
+class _Evaluation:
+    """A CasADi function called on NumPy arrays through its buffers (no conversion to DM and
+    back: for the Jacobian's and Hessian's 10^5 nonzeros that took ~3 ms a Newton step)."""
+
+    def __init__(self, fun: ca.Function) -> None:
+        self._buffer, self._call = fun.buffer()
+        self._args = [np.zeros(fun.nnz_in(i)) for i in range(fun.n_in())]
+        self._res = [np.zeros(fun.nnz_out(i)) for i in range(fun.n_out())]
+        for i, a in enumerate(self._args):
+            self._buffer.set_arg(i, memoryview(a))
+        for i, r in enumerate(self._res):
+            self._buffer.set_res(i, memoryview(r))
+
+    def __call__(self, *args: np.ndarray | float) -> list[np.ndarray]:
+        """The outputs' nonzeros, as copies (the buffers are overwritten by the next call)."""
+        for a, v in zip(self._args, args):
+            a[:] = v
+        self._call()
+        return [r.copy() for r in self._res]
+
+
+def _coordinates(sparsity: ca.Sparsity) -> tuple[np.ndarray, np.ndarray]:
+    """Row and column of each nonzero of a CasADi sparsity pattern (column-major)."""
+    rows = np.asarray(sparsity.row())
+    cols = np.repeat(np.arange(sparsity.size2()), np.diff(np.asarray(sparsity.colind())))
+    return rows, cols
+
+
+def _to_boundary(value: np.ndarray, change: np.ndarray, mask: np.ndarray) -> float:
+    """The largest step in (0, 1] that keeps ``value + step * change`` above (1 - tau) ``value``
+    where ``mask`` (the fraction-to-the-boundary rule)."""
+    shrinking = mask & (change < 0.0)
+    if not shrinking.any():
+        return 1.0
+    return min(1.0, float(np.min(-TO_BOUNDARY * value[shrinking] / change[shrinking])))

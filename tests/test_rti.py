@@ -1,0 +1,207 @@
+"""Real-time iterations (``solver = "rti"``, methods/rti.py): Newton steps on the horizon NLP's
+barrier KKT system, against IPOPT on the same NLPs, on a short path with a small horizon."""
+from __future__ import annotations
+
+import dataclasses
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import poseopt
+from poseopt.feasibility import start_pose
+from poseopt.methods.ik import IKTerms
+from poseopt.methods.mppo import IpoptSolver, build_horizon_nlp
+from poseopt.methods.receding import FixedTiming, run_receding
+from poseopt.methods.rti import RTI_MU, RTI_STATUS, RealTimeIteration
+from poseopt.methods.smppo import ScaledTiming
+
+SETTINGS = {"horizon": 16, "h": 0.025, "degree": 3}
+
+
+@pytest.fixture(scope="module")
+def short(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("rti")
+    (folder / "p.csv").write_text("x,y\n1.40,0.70\n1.55,0.70\n1.70,0.70\n1.70,0.85\n1.70,1.00\n")
+    (folder / "s.toml").write_text('base = "paper"\n[path]\nwaypoints = "p.csv"\n[timing]\nduration = 3.0\nramp = 0.5\n')
+    sc = poseopt.load_scenario(folder / "s.toml")
+    return dataclasses.replace(sc, mppo=dataclasses.replace(sc.mppo, **SETTINGS),
+                               smppo=dataclasses.replace(sc.smppo, **SETTINGS))
+
+
+def _warm_step(nlp, task, x, steps: int = 6):
+    """IPOPT through the first ``steps`` steps from the state ``x`` (as the loop does it); then
+    the next step's parameters, bounds and warm start (the last solution shifted, primal and dual)."""
+    solver, terms, h = IpoptSolver(nlp), IKTerms(nlp.robot), nlp.settings.h
+    u_prev = task.rest_control(x)
+    sol = None
+    for step in range(steps + 1):
+        plan = None if sol is None else nlp.shift(sol.x, path_state=True)
+        p, lbx, ubx = task.step(x, step * h, u_prev, plan)
+        if step == steps:
+            return p, lbx, ubx, plan, nlp.shift(sol.lam_x), nlp.shift(sol.lam_g, per=nlp.constraints_per_interval)
+        sol = (solver.solve(task.cold_guess(terms, x, 0.0), p, lbx, ubx) if sol is None else
+               solver.solve(plan, p, lbx, ubx, nlp.shift(sol.lam_x), nlp.shift(sol.lam_g, per=nlp.constraints_per_interval)))
+        assert sol.success
+        xs, us = nlp.unpack(sol.x)
+        x, u_prev = xs[0, -1].copy(), us[0, -1].copy()
+    raise AssertionError("unreachable")
+
+
+@pytest.fixture(scope="module")
+def fixed_timing(short):
+    """C's horizon NLP, its task and the start state."""
+    nlp = build_horizon_nlp(short.robot, short.drives, short.mppo)
+    x0 = np.concatenate([start_pose(short, short.robot), np.zeros(nlp.n)])
+    return nlp, FixedTiming(nlp, short.path, short.timing), x0
+
+
+@pytest.fixture(scope="module")
+def scaled_timing(short):
+    """D's horizon NLP (s and sd as states), its task and the start state."""
+    nlp = build_horizon_nlp(short.robot, short.drives, short.smppo, short.path)
+    x0 = np.concatenate([start_pose(short, short.robot), np.zeros(nlp.n), [0.0, 0.0]])
+    return nlp, ScaledTiming(nlp, short.path, short.smppo), x0
+
+
+def test_the_kkt_matrix_in_its_fixed_pattern_is_the_newton_matrix(fixed_timing, rng):
+    """The nonzeros scattered into the one pattern give [[W + diag(sigma), J'], [J, -diag(D)]]
+    (upper triangle), W the Hessian of f + lam' g and J the Jacobian of g, as CasADi derives them."""
+    nlp = fixed_timing[0]
+    rti = RealTimeIteration(nlp)
+    n, m = nlp.x.numel(), nlp.g.numel()
+    w, p, lam = rng.uniform(-0.5, 0.5, n), rng.uniform(-0.5, 0.5, nlp.p.numel()), rng.uniform(-1, 1, m)
+    sigma, diag_g = rng.uniform(0.1, 1.0, n), rng.uniform(1e-3, 1e-2, m)
+    _, _, jac, hess = rti._terms(w, p, lam)
+    upper = rti.kkt(hess, jac, sigma, diag_g).toarray()
+    lam_s = ca.SX.sym("lam", m)
+    plain = ca.Function("plain", [nlp.x, nlp.p, lam_s],
+                        [ca.hessian(nlp.f + ca.dot(lam_s, nlp.g), nlp.x)[0], ca.jacobian(nlp.g, nlp.x)])
+    big_w, big_j = (np.asarray(ca.DM(v).full()) for v in plain(w, p, lam))
+    full = np.block([[big_w + np.diag(sigma), big_j.T], [big_j, -np.diag(diag_g)]])
+    assert np.allclose(upper, np.triu(upper))
+    assert np.allclose(upper + np.triu(upper, 1).T, full, rtol=1e-12, atol=1e-12 * np.abs(full).max())
+
+
+def test_newton_steps_converge_superlinearly_to_ipopts_optimum(fixed_timing):
+    """From the loop's warm start, repeated Newton steps reach the KKT point IPOPT converges to
+    at the same barrier parameter (mu = 1e-6), the last steps shrinking faster than linearly (each
+    ratio of consecutive steps smaller than the one before); one step already meets the
+    constraints of the interval that is applied."""
+    nlp, task, x0 = fixed_timing
+    p, lbx, ubx, plan, lam_x, lam_g = _warm_step(nlp, task, x0)
+    exact = IpoptSolver(nlp, {"tol": 1e-10, "mu_target": RTI_MU, "mu_strategy": "monotone"}).solve(
+        plan, p, lbx, ubx, lam_x, lam_g)
+    assert exact.success
+    rti = RealTimeIteration(nlp)
+    w, lam, z_l, z_u, iterations, violation = rti.newton(plan, p, lbx, ubx, lam_x, lam_g, max_iter=10, until_near=False)
+    steps = np.array(rti.steps)
+    assert iterations == 10 and steps[0] > 1e-4 and steps[-1] < 1e-8
+    significant = steps[: np.argmax(steps < 1e-8) + 1][-4:]  # the last 4 down to the first below 1e-8
+    ratios = significant[1:] / significant[:-1]
+    assert np.all(np.diff(ratios) < 0.0) and ratios[-1] < 1e-2, steps
+    assert np.abs(w - exact.x).max() < 1e-5 * max(1.0, np.abs(exact.x).max())
+    assert violation.max() < 1e-8
+    # stationarity of the Lagrangian: grad f + J' lam + z_u - z_l = 0
+    grad_l = rti._terms(w, p, lam)[0]
+    free = lbx < ubx
+    assert np.abs((grad_l + z_u - z_l)[free]).max() < 1e-8
+    one = RealTimeIteration(nlp)
+    *_, first = one.newton(plan, p, lbx, ubx, lam_x, lam_g, max_iter=1)
+    assert first[: nlp.constraints_per_interval].max() < nlp.settings.constr_viol_tol
+
+
+def test_the_time_scaled_steps_keep_the_path_parameter_going_forward(short, scaled_timing):
+    """sMPPO (its one-sided rows s_j - s_{j-1} >= 0 get slacks in the Newton system): a run of
+    real-time iterations moves s forward at every collocation point and keeps the feed in bounds.
+    (At this short path's start -- the ramp from rest, the feed at its bound 0 -- the Newton steps
+    do not get near enough and IPOPT solves the steps; on the reference 802 of D's 845 steps were
+    Newton steps, docs/performance.md.)"""
+    nlp, _, x0 = scaled_timing
+    task = ScaledTiming(nlp, short.path, short.smppo)  # (a task keeps state: a new one)
+    task.max_steps = 40
+    rti = RealTimeIteration(nlp)
+    run = run_receding(nlp, rti, task, x0, label="smppo")
+    assert len(run.states) == 40 and not run.fallback_steps
+    # every warm step: Newton steps, or IPOPT where they fell back
+    assert run.status[RTI_STATUS] + rti.fallbacks + rti.end_phase == 40 - 1
+    s = np.concatenate([st[:, 2 * nlp.n] for st in run.states])
+    sd = np.concatenate([st[:, 2 * nlp.n + 1] for st in run.states])
+    assert np.all(np.diff(s) >= -1e-9) and s[-1] > 0.0
+    lo, hi = nlp.extra_bounds[1]
+    assert np.all(sd >= lo - 1e-9) and np.all(sd <= hi + 1e-9)
+
+
+@pytest.fixture(scope="module")
+def runs(short):
+    """The short path with IPOPT and with real-time iterations, both with ``end_credit = "stored"``
+    (which takes away the end phase's two-way choice between ending high and ending low, where two
+    near-equal plans can end a run in either: docs/method-c.md)."""
+    stored = dataclasses.replace(short.mppo, end_credit="stored")
+    return (poseopt.run(dataclasses.replace(short, mppo=stored), "mppo"),
+            poseopt.run(dataclasses.replace(short, mppo=dataclasses.replace(stored, solver="rti")), "mppo"))
+
+
+def test_a_run_of_real_time_iterations_holds_the_path_and_matches_ipopts_energy(short, runs):
+    """A whole run with ``solver = "rti"``: the servo constraint at every collocation point, at
+    rest at the end, every step applied (Newton steps, or IPOPT where they fell back), and the
+    energy within 1 % of the run with IPOPT converged at every step."""
+    ipopt, rti = (r.trajectory for r in runs)
+    info = rti.info
+    assert info["solver"] == "rti" and info["status"] == "ok" and info["at_rest"]
+    # Newton steps but for the cold start and the end phase (IPOPT's), and where they fell back
+    assert info["fallback_steps"] == [] and info["rti_end_phase_steps"] > 0
+    ipopt_steps = 1 + info["rti_end_phase_steps"] + info["rti_fallbacks"]
+    assert info["solver_status"][RTI_STATUS] == info["steps"] - ipopt_steps
+    assert info["solver_status"][RTI_STATUS] >= 0.3 * info["steps"]
+    tcp = np.array([np.asarray(short.robot.forward_kinematics(q)).ravel() for q in rti.q])
+    ref = short.path.position(rti.s)
+    assert np.abs(tcp - ref).max() < 1e-8  # [m]: constr_viol_tol 1e-6 mm, as IPOPT's
+    e_ipopt, e_rti = runs[0].summary()["energy_J"], runs[1].summary()["energy_J"]
+    assert abs(e_rti / e_ipopt - 1.0) < 0.01
+
+
+def test_an_unknown_solver_is_refused_naming_the_field(tmp_path):
+    (tmp_path / "s.toml").write_text('base = "paper"\n[methods.mppo]\nsolver = "newton"\n')
+    with pytest.raises(poseopt.ScenarioError, match=r"methods\.mppo\.solver.*ipopt.*rti"):
+        poseopt.load_scenario(tmp_path / "s.toml")
+
+
+class _StepCounting(FixedTiming):
+    """C's task, counting the steps the loop asks for."""
+
+    steps = -1
+
+    def step(self, x, t0, u_prev, plan):
+        self.steps = round(t0 / self.nlp.settings.h)
+        return super().step(x, t0, u_prev, plan)
+
+
+class _PartlyFeasiblePlanThenFailures(IpoptSolver):
+    """IPOPT, except that step 2's plan says only its first two intervals meet the constraints (as
+    a real-time iteration's plan may) and every solve of steps 3 and 4 fails."""
+
+    def __init__(self, nlp, task) -> None:
+        super().__init__(nlp)
+        self.task = task
+
+    def solve(self, guess, p, lbx, ubx, lam_x=None, lam_g=None):
+        sol = super().solve(guess, p, lbx, ubx, lam_x, lam_g)
+        if self.task.steps == 2:
+            return dataclasses.replace(sol, feasible_intervals=2)
+        if self.task.steps in (3, 4):
+            return dataclasses.replace(sol, status="Injected_Failure", success=False)
+        return sol
+
+
+def test_a_fallback_applies_only_the_intervals_of_the_last_plan_that_meet_the_constraints(short, fixed_timing):
+    """Where steps fail, the loop applies the last plan's next intervals -- of a plan whose later
+    intervals are a prediction off the path (``feasible_intervals``), only those that meet the
+    constraints; after them the step's own best iterate is applied and flagged unconverged."""
+    nlp, _, x0 = fixed_timing
+    task = _StepCounting(nlp, short.path, short.timing)
+    task.max_steps = 8
+    run = run_receding(nlp, _PartlyFeasiblePlanThenFailures(nlp, task), task, x0)
+    assert run.fallback_steps == [3, 4] and run.unconverged_steps == [4]
+    assert len(run.states) == 8  # (an IPOPT plan, all feasible, would have been applied at step 4 too)
+
