@@ -43,10 +43,10 @@ CONFIGS: dict[str, dict] = {
     "bound-push1e-6": {"warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6},
     "no-mumps-scaling": {"mumps_permuting_scaling": 0, "mumps_scaling": 0},
     "limited-memory": {"hessian_approximation": "limited-memory"},
-    "casadi-derivatives": {"own_derivatives": False},
-    "rti-1": {"solver": "rti", "rti_max_iter": 1},  # real-time iterations: 1 Newton step a warm step
-    "rti-2": {"solver": "rti", "rti_max_iter": 2},
-    "rti-3": {"solver": "rti", "rti_max_iter": 3},  # CasADi derives f's and g's derivatives itself (no CSE)
+    "casadi-derivatives": {"own_derivatives": False},  # CasADi derives f's and g's derivatives itself (no CSE)
+    "rti-1": {"solver": "rti", "rti_max_iter": 1},  # real-time iterations: at most 1 Newton step a warm step
+    "rti-2": {"solver": "rti", "rti_max_iter": 2},  # (the setting's default)
+    "rti-3": {"solver": "rti", "rti_max_iter": 3},
 }
 
 
