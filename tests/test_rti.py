@@ -114,9 +114,8 @@ def test_newton_steps_converge_superlinearly_to_ipopts_optimum(fixed_timing):
 def test_the_time_scaled_steps_keep_the_path_parameter_going_forward(short, scaled_timing):
     """sMPPO (its one-sided rows s_j - s_{j-1} >= 0 get slacks in the Newton system): a run of
     real-time iterations moves s forward at every collocation point and keeps the feed in bounds.
-    (At this short path's start -- the ramp from rest, the feed at its bound 0 -- the Newton steps
-    do not get near enough and IPOPT solves the steps; on the reference 802 of D's 845 steps were
-    Newton steps, docs/performance.md.)"""
+    (How many steps are Newton steps depends on the path; on the reference 673 of D's 843 were,
+    docs/performance.md.)"""
     nlp, _, x0 = scaled_timing
     task = ScaledTiming(nlp, short.path, short.smppo)  # (a task keeps state: a new one)
     task.max_steps = 40

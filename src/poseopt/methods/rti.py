@@ -24,8 +24,11 @@ max effort, as IPOPT's), and the plan after it to ``RTI_HORIZON_VIOL`` but for i
 N_h - 1 Newton steps before it is applied), and one Newton step leaves most there (on the
 reference up to 16 mm of servo residual, against 1e-10 in the first interval).  Measured on the
 reference (docs/performance.md): the whole horizon within 1e-2 sent 14 % of C's steps to IPOPT,
-all for the last four intervals; no check after the first interval let the end phase, where
-rest and the end of the credit change the NLP from step to step, drift to an ending 13 % worse.
+all for the last four intervals; D's plans are off as far back as their 56th to 60th of 65
+intervals, so RTI_TAIL = 8 (against 4: D's fallbacks 173 -> 104 of 837 steps, its median step
+28 -> 19 ms, C's fallbacks 147 -> 114, the energies within 0.1 %); no check after the first
+interval let the end phase, where rest and the end of the credit change the NLP from step to
+step, drift to an ending 13 % worse.
 A step not near enough is solved by IPOPT from the same warm start (``fallbacks``), and cold
 starts (the first step, retries) are always IPOPT's.
 
@@ -41,8 +44,9 @@ When a step fails and the loop falls back on the last plan, it applies only the 
 intervals of a Newton-step plan that meet the constraints (``Solution.feasible_intervals``):
 the rest is a prediction off the path.  Measured on the 3-joint reference, whose corner P2 no
 motion can follow for 65 steps: falling back on the whole plan left the path by up to 3.7 mm
-(RMSE 1.1e-4 m); with only its feasible intervals the path is held to 3e-11 m RMSE.  But the
-run there costs more than with IPOPT (E +31 %, E − ΔV +4.7 %: docs/performance.md): a
+(RMSE 1.1e-4 m); with only its feasible intervals the path is held (RMSE 3e-11 m with RTI_TAIL = 4; 3e-7 m
+with 8, where the one unconverged step at P2 is 29 µm off).  But the run there costs more than with IPOPT (E − ΔV +10.8 %,
++4.7 % with RTI_TAIL = 4: docs/performance.md): a
 Newton-step plan's tail is not a feasible continuation, so the run reached the corner in a
 state IPOPT found no feasible plan from, one step before the corner's infeasible steps, where
 IPOPT's own run still had a converged 65-interval plan to fall back on.  This is why "rti" is
@@ -61,7 +65,7 @@ from poseopt.methods.mppo import HorizonNLP, IpoptSolver, Solution
 
 RTI_MU = 1e-6  # the barrier parameter of every Newton step (IPOPT's warm_mu_init on warm starts)
 RTI_HORIZON_VIOL = 1e-2  # largest constraint violation left in an applied plan but for its last RTI_TAIL intervals
-RTI_TAIL = 4  # the horizon's last intervals, left out of that check (where one Newton step leaves the most)
+RTI_TAIL = 8  # the horizon's last intervals, left out of that check (where one Newton step leaves the most)
 PRIMAL_REG = 1e-8  # delta: keeps the Hessian block quasi-definite where W + Sigma is singular
 DUAL_REG = 1e-8  # eps: the equalities' diagonal entry (near-dependent servo constraints at rest)
 FIXED_WEIGHT = 1e12  # diagonal entry of a variable its bounds fix (its step is then ~ 1e-12 x its gradient)
