@@ -16,13 +16,15 @@ from poseopt.methods.receding import FixedTiming, run_receding
 from poseopt.methods.rti import RTI_MU, RTI_STATUS, RealTimeIteration
 from poseopt.methods.smppo import ScaledTiming
 
+from conftest import SHORT_PATH
+
 SETTINGS = {"horizon": 16, "h": 0.025, "degree": 3}
 
 
 @pytest.fixture(scope="module")
 def short(tmp_path_factory):
     folder = tmp_path_factory.mktemp("rti")
-    (folder / "p.csv").write_text("x,y\n1.40,0.70\n1.55,0.70\n1.70,0.70\n1.70,0.85\n1.70,1.00\n")
+    (folder / "p.csv").write_text(SHORT_PATH)
     (folder / "s.toml").write_text('base = "paper"\n[path]\nwaypoints = "p.csv"\n[timing]\nduration = 3.0\nramp = 0.5\n')
     sc = poseopt.load_scenario(folder / "s.toml")
     return dataclasses.replace(sc, mppo=dataclasses.replace(sc.mppo, **SETTINGS),

@@ -13,9 +13,9 @@ from the bounds' multipliers, D = eps for the equalities and (s - l_g) / z_g for
 rows (sMPPO's s_j - s_{j-1} >= 0, with slacks s), and the fraction-to-the-boundary rule for
 the step length (no line search: the shifted plan is one interval's drift from the last optimum,
 the region where Newton's method converges).  The KKT matrix keeps one sparsity pattern for the
-whole run, so it is ordered (AMD) once and factorised by QDLDL at every iteration.  Variables
-fixed by their bounds (rest at the interval boundaries after the task's end) get a large
-diagonal entry and no step.
+whole run, so it is ordered (AMD) once and factorised by QDLDL at every iteration.  Steps with
+variables fixed by their bounds (rest at the interval boundaries after the task's end) are
+IPOPT's (the end phase, below).
 
 A step has converged far enough to be applied when its first interval -- the one applied --
 satisfies the constraints to ``constr_viol_tol`` (servo residual in mm, dynamics residual per
@@ -68,7 +68,6 @@ RTI_HORIZON_VIOL = 1e-2  # largest constraint violation left in an applied plan 
 RTI_TAIL = 8  # the horizon's last intervals, left out of that check (where one Newton step leaves the most)
 PRIMAL_REG = 1e-8  # delta: keeps the Hessian block quasi-definite where W + Sigma is singular
 DUAL_REG = 1e-8  # eps: the equalities' diagonal entry (near-dependent servo constraints at rest)
-FIXED_WEIGHT = 1e12  # diagonal entry of a variable its bounds fix (its step is then ~ 1e-12 x its gradient)
 TO_BOUNDARY = 0.995  # fraction-to-the-boundary factor (IPOPT's tau_min)
 RTI_STATUS = "RTI_Step"  # a step's status (solver_status) when its Newton steps were applied
 
@@ -202,15 +201,16 @@ class RealTimeIteration:
         barrier parameter RTI_MU (module doc), stopping once near enough to apply (``until_near``);
         the iterate, its constraints' and its bounds' lower and upper multipliers, the iterations
         taken and the constraint violation per row.  ``steps`` then holds each step's largest
-        change of a variable (for tests of the convergence rate)."""
+        change of a variable (for tests of the convergence rate).  No variable may be fixed by its
+        bounds (``solve`` gives such steps to IPOPT)."""
+        if np.any(lbx == ubx):
+            raise ValueError("Newton steps need every variable free (lbx < ubx): the end phase is IPOPT's")
         mu = RTI_MU
         n = len(guess)
-        fixed = lbx == ubx
-        has_l, has_u = np.isfinite(lbx) & ~fixed, np.isfinite(ubx) & ~fixed
-        # strictly inside the bounds (IPOPT's warm_start_bound_push), fixed variables at their value
+        has_l, has_u = np.isfinite(lbx), np.isfinite(ubx)
+        # strictly inside the bounds (IPOPT's warm_start_bound_push)
         push = np.minimum(1e-9 * np.maximum(1.0, np.abs(guess)), 0.5 * np.where(has_l & has_u, ubx - lbx, np.inf))
         w = np.clip(guess, np.where(has_l, lbx + push, -np.inf), np.where(has_u, ubx - push, np.inf))
-        w[fixed] = lbx[fixed]
         s_l, s_u = np.where(has_l, w - lbx, 1.0), np.where(has_u, ubx - w, 1.0)
         z_l = np.where(has_l, np.maximum(np.maximum(-lam_x, 0.0), mu / s_l), 0.0)
         z_u = np.where(has_u, np.maximum(np.maximum(lam_x, 0.0), mu / s_u), 0.0)
@@ -227,16 +227,13 @@ class RealTimeIteration:
             s_g = np.where(low, slack - lbg, 1.0)
             z_g = np.where(low, np.maximum(-lam, mu / s_g), 1.0)
             sigma = np.where(has_l, z_l / s_l, 0.0) + np.where(has_u, z_u / s_u, 0.0) + PRIMAL_REG
-            sigma[fixed] = FIXED_WEIGHT
             r_x = -(grad_l - np.where(has_l, mu / s_l, 0.0) + np.where(has_u, mu / s_u, 0.0))
-            r_x[fixed] = 0.0
             r_g = -(g - slack) + np.where(low, s_g / z_g * (lam + mu / s_g), 0.0)
             r_g[self.equality] = -(g - lbg)[self.equality]
             step = self._step(hess, jac, sigma, np.where(low, s_g / z_g, DUAL_REG), data, np.concatenate([r_x, r_g]))
             if step is None:
                 break  # (violation as it was: the step is then IPOPT's)
             dw, dlam = step[:n], step[n:]
-            dw[fixed] = 0.0
             dz_l = np.where(has_l, (mu - z_l * s_l - z_l * dw) / s_l, 0.0)
             dz_u = np.where(has_u, (mu - z_u * s_u + z_u * dw) / s_u, 0.0)
             ds = np.where(low, s_g / z_g * (lam + dlam + mu / s_g), 0.0)
