@@ -47,6 +47,7 @@ CONFIGS: dict[str, dict] = {
     "rti-1": {"solver": "rti", "rti_max_iter": 1},  # real-time iterations: at most 1 Newton step a warm step
     "rti-2": {"solver": "rti", "rti_max_iter": 2},  # (the setting's default)
     "rti-3": {"solver": "rti", "rti_max_iter": 3},
+    "rti-5": {"solver": "rti", "rti_max_iter": 5},
 }
 
 

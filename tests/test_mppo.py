@@ -11,7 +11,7 @@ from scipy.integrate import solve_ivp
 import poseopt
 from poseopt.feasibility import start_pose
 from poseopt.methods.collocation import Collocation
-from poseopt.methods.mppo import IpoptSolver, build_horizon_nlp
+from poseopt.methods.mppo import COST_SCALE, IpoptSolver, build_horizon_nlp
 from poseopt.methods.receding import FixedTiming, run_receding
 
 SETTINGS = {"horizon": 8, "h": 0.05, "degree": 3}
@@ -453,3 +453,49 @@ def test_insert_shift_keeps_the_horizons_ending_and_lands_nearer_the_next_optimu
     insert_gap = np.abs(nlp.shift(sol.x) - nxt.x)[tail].max()
     repeat_gap = np.abs(repeat.shift(sol.x) - nxt.x)[tail].max()
     assert insert_gap < 0.5 * repeat_gap
+
+
+class _Recording(IpoptSolver):
+    """IPOPT, keeping every solve's arguments and solution."""
+
+    def __init__(self, nlp) -> None:
+        super().__init__(nlp)
+        self.solves: list = []
+
+    def solve(self, guess, p, lbx, ubx, lam_x=None, lam_g=None):
+        sol = super().solve(guess, p, lbx, ubx, lam_x, lam_g)
+        self.solves.append(((p, lbx, ubx, lam_x is not None), sol))
+        return sol
+
+
+@pytest.mark.parametrize("start", ["best", "warm"])
+def test_the_end_phase_starts_from_the_cheaper_of_the_warm_and_a_cold_plan(short, start):
+    """The end phase's first step (the first whose bounds require rest) is solved warm and, with
+    ``end_phase_start = "best"``, from a cold start too; the loop applies the plan of lower cost
+    (the NLP's objective, evaluated here by CasADi from f itself) and records both; with
+    ``"warm"`` no second solve is made."""
+    settings = dataclasses.replace(short.mppo, end_phase_start=start)
+    nlp = build_horizon_nlp(short.robot, short.drives, settings)
+    solver = _Recording(nlp)
+    q0 = start_pose(short, short.robot)
+    run = run_receding(nlp, solver, FixedTiming(nlp, short.path, short.timing), np.concatenate([q0, np.zeros(nlp.n)]))
+    first = next(i for i, ((_, lbx, ubx, warm), _) in enumerate(solver.solves) if warm and np.any(lbx == ubx))
+    (p, lbx, ubx, _), warm_sol = solver.solves[first]
+    record = run.end_phase_start
+    step = round(record["t_s"] / settings.h)
+    _, before_lbx, before_ubx, _ = solver.solves[first - 1][0]
+    assert not np.any(before_lbx == before_ubx)  # (the step before: no rest required yet)
+    applied = run.states[step][1:]
+    cost = ca.Function("f", [nlp.x, nlp.p], [nlp.f])
+    if start == "warm":
+        assert record["kept"] == "warm" and len(solver.solves) == len(run.states)  # one solve a step
+        assert np.allclose(applied, nlp.unpack(warm_sol.x)[0][0])
+        return
+    (p_cold, _, _, warm_flag), cold_sol = solver.solves[first + 1]
+    assert not warm_flag and np.array_equal(p_cold, p) and cold_sol.success
+    costs = {"warm": float(cost(warm_sol.x, p)), "cold": float(cost(cold_sol.x, p))}
+    kept = min(costs, key=costs.get)
+    assert record["kept"] == kept
+    assert record["warm_cost_J"] == pytest.approx(costs["warm"] / COST_SCALE)
+    assert record["cold_cost_J"] == pytest.approx(costs["cold"] / COST_SCALE)
+    assert np.array_equal(applied, nlp.unpack((warm_sol if kept == "warm" else cold_sol).x)[0][0])

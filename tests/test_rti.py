@@ -206,3 +206,58 @@ def test_a_fallback_applies_only_the_intervals_of_the_last_plan_that_meet_the_co
     assert run.fallback_steps == [3, 4] and run.unconverged_steps == [4]
     assert len(run.states) == 8  # (an IPOPT plan, all feasible, would have been applied at step 4 too)
 
+
+
+def test_a_plan_to_fall_back_on_is_firmed_up_to_a_feasible_one_holding_its_applied_interval(fixed_timing):
+    """When the loop must fall back on a Newton-step plan whose later intervals are off the
+    constraints, ``firm_up`` converges that plan's own NLP with IPOPT, its first interval (already
+    applied) held: the same first interval to the last bit, every constraint of the horizon met,
+    the bounds kept; an IPOPT plan, or any but the last applied plan, is left as it is."""
+    nlp, task, x0 = fixed_timing
+    p, lbx, ubx, plan, lam_x, lam_g = _warm_step(nlp, task, x0)
+    rti = RealTimeIteration(nlp)
+    rti.max_iter = 1  # (one Newton step: its plan's last intervals are still off)
+    sol = rti.solve(plan, p, lbx, ubx, lam_x, lam_g)
+    assert sol.status == RTI_STATUS and sol.feasible_intervals < nlp.N
+    firm = rti.firm_up(sol)
+    assert firm is not None and firm.success and firm.feasible_intervals is None and rti.firmed == 1
+    held = nlp.per_interval
+    assert np.array_equal(firm.x[:held], sol.x[:held])
+    g = rti._g(firm.x, p)[0]
+    assert np.abs(g - np.clip(g, nlp.lbg, nlp.ubg)).max() <= nlp.settings.constr_viol_tol
+    assert np.all(firm.x >= lbx) and np.all(firm.x <= ubx)
+    assert rti.firm_up(firm) is None  # not the plan the Newton steps gave
+
+
+def test_a_plan_is_firmed_up_from_an_earlier_step_when_the_last_steps_nlp_fails(short, fixed_timing):
+    """If IPOPT does not converge the last step's NLP, ``firm_up`` converges the one of the step
+    before with both intervals applied since held, and shifts it to the last step: its first
+    interval is the one applied there, exactly, and its first N - 1 intervals meet the last
+    step's own constraints (its state, its path references) -- the last one, made up by the
+    shift, does not count (``feasible_intervals`` N - 1)."""
+    nlp, _, x0 = fixed_timing
+    task = FixedTiming(nlp, short.path, short.timing)
+    task.max_steps = 12
+    rti = RealTimeIteration(nlp)
+    run_receding(nlp, rti, task, x0)
+    assert len(rti._history) >= 2  # (the last steps: Newton steps)
+    plan, p, _, _ = rti._history[-1]
+    plan.feasible_intervals = min(plan.feasible_intervals, nlp.N - 1)  # (so that there is something to firm up)
+    earlier = rti._history[-2][0]
+    converge = rti.ipopt.solve
+    calls = []
+
+    def first_fails(*args):
+        calls.append(1)
+        sol = converge(*args)
+        return dataclasses.replace(sol, success=False, status="Injected_Failure") if len(calls) == 1 else sol
+
+    rti.ipopt.solve = first_fails
+    firm = rti.firm_up(plan)
+    assert len(calls) == 2 and firm is not None and firm.feasible_intervals == nlp.N - 1
+    per = nlp.per_interval
+    assert np.array_equal(firm.x[:per], plan.x[:per])
+    assert not np.array_equal(firm.x[:per], earlier.x[:per])  # (shifted: not the earlier step's first interval)
+    g = rti._g(firm.x, p)[0]
+    rows = (nlp.N - 1) * nlp.constraints_per_interval
+    assert np.abs(g - np.clip(g, nlp.lbg, nlp.ubg))[:rows].max() <= nlp.settings.constr_viol_tol

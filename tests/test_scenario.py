@@ -87,6 +87,8 @@ BAD = {
     "mppo bad shift": (PAPER + '[methods.mppo]\nshift = "extrapolate"\n', None, ["methods.mppo.shift", "'repeat'"]),
     "mppo bad barrier": (PAPER + '[methods.mppo]\nwarm_mu_strategy = "fast"\n', None,
                          ["methods.mppo.warm_mu_strategy", "'monotone'"]),
+    "mppo bad end phase start": (PAPER + '[methods.mppo]\nend_phase_start = "cold"\n', None,
+                                 ["methods.mppo.end_phase_start", "'best'", "'warm'"]),
     "mppo bad end credit": (PAPER + '[methods.mppo]\nend_credit = true\n', None,
                             ["methods.mppo.end_credit", "must be a string"]),
     "smppo bad end credit": (PAPER + '[methods.smppo]\nend_credit = "all"\n', None,

@@ -80,6 +80,7 @@ class MPPOSettings:
     kkt_regularization: str = "always"  # IPOPT's constraint-block regularisation: "always" (perturb_always_cd) | "as-needed"
     solver: str = "ipopt"  # warm steps: "ipopt" (converged to tol) | "rti" (real-time iterations, methods/rti.py)
     rti_max_iter: int = 2  # "rti": Newton steps per warm step at most (then IPOPT, if not near enough)
+    end_phase_start: str = "best"  # the end phase's first step: "best" of its warm and a cold solve | "warm" only
 
 
 @dataclass(frozen=True)
@@ -165,6 +166,7 @@ def _mppo_settings(c: _Table, m: MPPOSettings, cls: type = MPPOSettings, **extra
         kkt_regularization=c.string("kkt_regularization", m.kkt_regularization, choices=("always", "as-needed")),
         solver=c.string("solver", m.solver, choices=("ipopt", "rti")),
         rti_max_iter=c.integer("rti_max_iter", m.rti_max_iter, ge=1, le=100),
+        end_phase_start=c.string("end_phase_start", m.end_phase_start, choices=("best", "warm")),
         **extra,
     )
 

@@ -184,6 +184,14 @@ class HorizonNLP:
             # (below L after one shift of a plan kept_end allows; the guard is for repeated shifts)
         return out.ravel()
 
+    @cached_property
+    def _cost(self) -> ca.Function:
+        return ca.Function("nlp_cost", [self.x, self.p], [self.f / COST_SCALE])
+
+    def cost(self, w: np.ndarray, p: np.ndarray) -> float:
+        """The NLP's objective at ``w`` in J (the horizon's energy and its terms, unscaled)."""
+        return float(self._cost(w, p))
+
     # ------------------------------------------------------------------ derivatives
     @cached_property
     def derivatives(self) -> dict[str, ca.Function]:
@@ -512,6 +520,7 @@ def receding(nlp: HorizonNLP, task: HorizonTask, x0: np.ndarray, method: str) ->
     run = run_receding(nlp, solver, task, x0, label=method)
     run.rti_fallbacks = getattr(solver, "fallbacks", 0)
     run.rti_end_phase = getattr(solver, "end_phase", 0)
+    run.rti_firmed = getattr(solver, "firmed", 0)
     if not run.states:  # stopped before the first step was applied: nothing to keep
         if run.failed:
             raise SolverError(f"{method}: {run.failed}; nothing was saved")
@@ -560,8 +569,9 @@ def assemble(nlp: HorizonNLP, run, s_of_t, sd_of_t, method: str, solve_time: flo
         # (per step: IPOPT's iterations, or with "rti" the Newton steps, plus IPOPT's where it fell back)
         "ipopt_iterations": {"median": float(np.median(run.iterations)), "max": int(max(run.iterations))},
         **({"rti_fallbacks": run.rti_fallbacks, "rti_end_phase_steps": run.rti_end_phase,
-            "rti_max_iter": nlp.settings.rti_max_iter}
+            "rti_firmed_plans": run.rti_firmed, "rti_max_iter": nlp.settings.rti_max_iter}
            if nlp.settings.solver == "rti" else {}),
+        "end_phase_start": run.end_phase_start,  # {} if the run never got there
         "solver_status": dict(run.status),
         "retried_steps": run.retried,
         "barrier_retried_steps": run.barrier_retried,  # warm solves redone with IPOPT's adaptive barrier update

@@ -14,6 +14,16 @@ plan that just failed, shifted once more (on the 3-joint reference, where 65 ste
 P2 are infeasible, those warm solves took 3-5 s each to fail -- 200 monotone iterations and an
 adaptive redo -- where the cold start detects the infeasibility in 0.5 s).  Where no converged plan is
 left to fall back on, the best solution found is applied and the step flagged as unconverged.
+The end phase -- from the first step whose bounds require rest within the horizon -- begins
+with two solves (``end_phase_start = "best"``): the warm start, and a cold start from the IK
+guess (an unconverged cold iterate polished by a warm IPOPT solve from it), and the plan of
+lower cost is kept.  The NLP there is the whole rest of the task, and it has two kinds of local
+optimum: ending with the arm where it is, or lowering it while the TCP holds the path's end and
+regenerating the potential energy (with ``end_credit = "none"`` that lowers E).  The warm start
+stays with the ending it comes from; on the reference's first end-phase step the cold start's
+plan was 183 J (C) and 165 J (D) cheaper over the horizon, and on 3 joints, whose warm start had
+the low ending already, as cheap (docs/results.md) -- where before, which ending a run took
+depended on tiny differences of the state it entered the end phase in (docs/performance.md).
 The run ends when the path is done and every joint is at rest, or ``settle_limit`` seconds after
 the path's end (reported).  Ctrl-C aborts the running solve and ends the loop with what was
 applied before it (``interrupted``); a step whose solution is not finite and has nothing to fall
@@ -63,6 +73,9 @@ class RecedingResult:
     fallback_cold_starts: int = 0  # steps after a fallback, solved from a cold start only (see the module doc)
     rti_fallbacks: int = 0  # solver "rti": warm steps its Newton steps left too far from the path, solved by IPOPT
     rti_end_phase: int = 0  # solver "rti": warm steps of the end phase (rest required), solved by IPOPT
+    rti_firmed: int = 0  # solver "rti": Newton-step plans converged by IPOPT before a fallback on them
+    # the end phase's first step (end_phase_start "best"): when, both plans' cost [J], which was kept
+    end_phase_start: dict = field(default_factory=dict)
 
 
 def ik_states(nlp: HorizonNLP, terms: IKTerms, x0: np.ndarray, references: np.ndarray,
@@ -267,9 +280,16 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
                     result.rest_relaxed += 1
                     p, lbx, ubx = task.step(x, t0, u_prev, plan)
                     sol = solver.solve(plan if plan is not None else task.cold_guess(terms, x, t0), p, lbx, ubx)
+                if not result.end_phase_start and previous is not None and np.any(lbx == ubx) \
+                        and not ctrl_c.requested:  # the end phase begins (a first step there is cold anyway)
+                    sol = _best_end_phase_start(nlp, solver, sol, task.cold_guess(terms, x, t0), p, lbx, ubx,
+                                                t0, result)
             if ctrl_c.requested:  # Ctrl-C: this step's solve was aborted; keep what was applied before it
                 result.interrupted = True
                 break
+            if not sol.success and previous is not None and offset == 0 and _feasible(previous, big_n) < big_n \
+                    and hasattr(solver, "firm_up"):  # a fallback on a plan feasible only in part: firm it up
+                previous = solver.firm_up(previous) or previous
             result.step_seconds.append(time.perf_counter() - started)
             result.iterations.append(sol.iterations)
             result.barrier_retried += int(sol.barrier_retried)
@@ -316,6 +336,26 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
     if hasattr(bar, "close"):
         bar.close()
     return result
+
+
+def _best_end_phase_start(nlp: HorizonNLP, solver, sol: Solution, cold: np.ndarray, p: np.ndarray,
+                          lbx: np.ndarray, ubx: np.ndarray, t0: float, result: RecedingResult) -> Solution:
+    """The end phase's first step (module doc): ``sol`` (the warm start's), or the cold start's
+    plan if it converged to a lower cost; recorded in ``result.end_phase_start``."""
+    result.end_phase_start = {"t_s": t0, "kept": "warm"}
+    if nlp.settings.end_phase_start == "warm":
+        return sol
+    alt = solver.solve(cold, p, lbx, ubx)
+    if not alt.success and alt.applicable:  # (IPOPT's own, under real-time iterations too: a converged plan)
+        polished = getattr(solver, "ipopt", solver).solve(alt.x, p, lbx, ubx, alt.lam_x, alt.lam_g)
+        alt = polished if polished.success else alt
+    warm_cost = nlp.cost(sol.x, p) if sol.success else None
+    cold_cost = nlp.cost(alt.x, p) if alt.success else None
+    result.end_phase_start.update({"warm_cost_J": warm_cost, "cold_cost_J": cold_cost})
+    if cold_cost is not None and (warm_cost is None or cold_cost < warm_cost):
+        result.end_phase_start["kept"] = "cold"
+        return alt
+    return sol
 
 
 def _feasible(plan: Solution, big_n: int) -> int:

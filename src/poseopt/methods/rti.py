@@ -29,6 +29,13 @@ intervals, so RTI_TAIL = 8 (against 4: D's fallbacks 173 -> 104 of 837 steps, it
 28 -> 19 ms, C's fallbacks 147 -> 114, the energies within 0.1 %); no check after the first
 interval let the end phase, where rest and the end of the credit change the NLP from step to
 step, drift to an ending 13 % worse.
+The intervals after those, but for the last RTI_FRESH (the two the shift keeps at the end, the
+copy it inserts before them and the copy inserted one step earlier, which have had at most one
+step of Newton steps), are held to RTI_TAIL_VIOL = 0.1: an infeasible stretch entering the
+horizon shows there first (on the 3-joint reference, in the steps before its corner P2 and at
+three other hard stretches, up to 13 mm in intervals 57 to 60 of 65, growing from the horizon's
+end inwards; at most 0.028 mm there in any accepted step of the 5-joint run), and a plan
+accepted across it leaves the loop no feasible plan to fall back on (below).
 A step not near enough is solved by IPOPT from the same warm start (``fallbacks``), and cold
 starts (the first step, retries) are always IPOPT's.
 
@@ -41,19 +48,21 @@ it after t = 2.5 s.  A step whose bounds fix a variable is therefore solved by I
 (``end_phase``).
 
 When a step fails and the loop falls back on the last plan, it applies only the leading
-intervals of a Newton-step plan that meet the constraints (``Solution.feasible_intervals``):
-the rest is a prediction off the path.  Measured on the 3-joint reference, whose corner P2 no
-motion can follow for 65 steps: falling back on the whole plan left the path by up to 3.7 mm
-(RMSE 1.1e-4 m); with only its feasible intervals the path is held (RMSE 3e-11 m with RTI_TAIL = 4; 3e-7 m
-with 8, where the one unconverged step at P2 is 29 µm off).  But the run there costs more than with IPOPT (E − ΔV +10.8 %,
-+4.7 % with RTI_TAIL = 4: docs/performance.md): a
-Newton-step plan's tail is not a feasible continuation, so the run reached the corner in a
-state IPOPT found no feasible plan from, one step before the corner's infeasible steps, where
-IPOPT's own run still had a converged 65-interval plan to fall back on.  This is why "rti" is
-not the default.
+intervals of a Newton-step plan that meet the constraints to RTI_FALLBACK_VIOL = 1e-4 (0.1 µm of
+servo residual; ``Solution.feasible_intervals``): the rest is a prediction off the path (falling
+back on whole plans left the 3-joint reference's path by up to 3.7 mm).  And first the loop has
+the plan firmed up (``firm_up``): IPOPT converges the NLP of the last Newton step, or of one of
+the steps before it, with the intervals applied since held, for a plan feasible to the horizon's
+end, as an IPOPT run would have.  On the 3-joint reference's corner P2 (64 steps without a
+feasible plan) the last step's NLP was already infeasible -- its infeasible part in the
+fresh intervals -- and the one before it gave the plan; the run then matches IPOPT's to 0.13 %
+in energy at every time up to the end phase, the corner included (one unconverged step, as in
+IPOPT's run).  Before these rules the same run spent 125 J more at the corner (the fallback ran
+out of feasible intervals five steps early, unconverged iterates applied).
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import casadi as ca
@@ -66,6 +75,9 @@ from poseopt.methods.mppo import HorizonNLP, IpoptSolver, Solution
 RTI_MU = 1e-6  # the barrier parameter of every Newton step (IPOPT's warm_mu_init on warm starts)
 RTI_HORIZON_VIOL = 1e-2  # largest constraint violation left in an applied plan but for its last RTI_TAIL intervals
 RTI_TAIL = 8  # the horizon's last intervals, left out of that check (where one Newton step leaves the most)
+RTI_TAIL_VIOL = 1e-1  # ... held to this looser bound instead, but for the last RTI_FRESH (an infeasible stretch ahead)
+RTI_FRESH = 4  # unchecked: the last two (kept by the shift), the copy it inserted before them, and the copy before (one step old)
+RTI_FALLBACK_VIOL = 1e-4  # largest violation of the intervals a fallback may apply from a Newton-step plan
 PRIMAL_REG = 1e-8  # delta: keeps the Hessian block quasi-definite where W + Sigma is singular
 DUAL_REG = 1e-8  # eps: the equalities' diagonal entry (near-dependent servo constraints at rest)
 TO_BOUNDARY = 0.995  # fraction-to-the-boundary factor (IPOPT's tau_min)
@@ -91,6 +103,9 @@ class RealTimeIteration:
         self._terms, self._g = _Evaluation(terms), _Evaluation(g_fun)
         self._pattern, self._at = self._kkt_pattern()
         self._factor: qdldl.Solver | None = None
+        self.firmed = 0  # Newton-step plans converged by IPOPT when the loop had to fall back on them (firm_up)
+        # the last Newton-step plans (consecutive steps, newest last) with their NLPs' p, lbx, ubx (firm_up)
+        self._history: list[tuple[Solution, np.ndarray, np.ndarray, np.ndarray]] = []
 
     # ------------------------------------------------------------------ set-up
     @staticmethod
@@ -135,23 +150,65 @@ class RealTimeIteration:
               lam_x: np.ndarray | None = None, lam_g: np.ndarray | None = None) -> Solution:
         """Newton steps from a warm start (``lam_x``, ``lam_g`` given); IPOPT for a cold start."""
         if lam_x is None or lam_g is None:
-            return self.ipopt.solve(guess, p, lbx, ubx)
+            return self._ipopt(guess, p, lbx, ubx)
         if np.any(lbx == ubx):  # the end phase: IPOPT, converged (see the module doc)
             self.end_phase += 1
-            return self.ipopt.solve(guess, p, lbx, ubx, lam_x, lam_g)
+            return self._ipopt(guess, p, lbx, ubx, lam_x, lam_g)
         started = time.perf_counter()
         w, lam, z_l, z_u, iterations, violation = self.newton(guess, p, lbx, ubx, lam_x, lam_g)
         if np.all(np.isfinite(w)) and self._near(violation):
             per = self.nlp.constraints_per_interval
-            within = violation.reshape(self.nlp.N, per).max(axis=1) <= self.nlp.settings.constr_viol_tol
-            return Solution(x=w, lam_x=z_u - z_l, lam_g=lam, status=RTI_STATUS, success=True,
-                            iterations=iterations, seconds=time.perf_counter() - started,
-                            feasible_intervals=int(np.argmin(within)) if not within.all() else self.nlp.N)
+            within = violation.reshape(self.nlp.N, per).max(axis=1) <= RTI_FALLBACK_VIOL
+            sol = Solution(x=w, lam_x=z_u - z_l, lam_g=lam, status=RTI_STATUS, success=True,
+                           iterations=iterations, seconds=time.perf_counter() - started,
+                           feasible_intervals=int(np.argmin(within)) if not within.all() else self.nlp.N)
+            self._history = (self._history + [(sol, p, lbx, ubx)])[-(RTI_FRESH + 1):]
+            return sol
         self.fallbacks += 1  # not near enough: IPOPT from the same warm start
-        sol = self.ipopt.solve(guess, p, lbx, ubx, lam_x, lam_g)
+        sol = self._ipopt(guess, p, lbx, ubx, lam_x, lam_g)
         sol.iterations += iterations
         sol.seconds = time.perf_counter() - started
         return sol
+
+    def _ipopt(self, *args: np.ndarray | None) -> Solution:
+        """IPOPT's solve; a converged plan is the loop's next to fall back on (not a Newton step's)."""
+        sol = self.ipopt.solve(*args)
+        if sol.success:
+            self._history = []
+        return sol
+
+    def firm_up(self, plan: Solution) -> Solution | None:
+        """The last Newton-step plan, which the loop is about to fall back on, replaced by one
+        IPOPT converged: a plan feasible to (nearly) the horizon's end instead of only its leading
+        ``feasible_intervals``.  Tried on the NLP of the last step, then of the steps before it
+        (up to RTI_FRESH + 1 back, as long as they were Newton steps), each with the intervals
+        applied since held -- the last step's own NLP may already be infeasible, its infeasible
+        part in the fresh intervals the check leaves out -- and the converged plan shifted to the
+        last step (so that its first interval is the one applied there; ``feasible_intervals``
+        N - j for the j-th step back).  None if ``plan`` is not the last Newton-step plan, is
+        feasible throughout already, or IPOPT converges on none of them.  Measured on the 3-joint
+        reference's corner P2 (64 steps without a feasible plan, docs/performance.md)."""
+        history = self._history
+        if not history or history[-1][0] is not plan or plan.feasible_intervals is None \
+                or plan.feasible_intervals >= self.nlp.N:
+            return None
+        per, nlp = self.nlp.per_interval, self.nlp
+        for back in range(len(history)):
+            base, p, lbx, ubx = history[-1 - back]
+            held = np.concatenate([history[i][0].x[:per] for i in range(len(history) - 1 - back, len(history))])
+            guess, lbx, ubx = base.x.copy(), lbx.copy(), ubx.copy()
+            guess[: len(held)] = lbx[: len(held)] = ubx[: len(held)] = held
+            sol = self.ipopt.solve(guess, p, lbx, ubx, base.lam_x, base.lam_g)
+            if not sol.success:
+                continue
+            self.firmed += 1
+            x, lam_x, lam_g = sol.x, sol.lam_x, sol.lam_g
+            for _ in range(back):  # (the last ``back`` intervals then made up: not feasible)
+                x, lam_x = nlp.shift(x, keep=0, path_state=True), nlp.shift(lam_x, keep=0)
+                lam_g = nlp.shift(lam_g, per=nlp.constraints_per_interval, keep=0)
+            return dataclasses.replace(sol, x=x, lam_x=lam_x, lam_g=lam_g,
+                                       feasible_intervals=nlp.N - back if back else None)
+        return None
 
     def kkt(self, hess: np.ndarray, jac: np.ndarray, sigma: np.ndarray, diag_g: np.ndarray,
             data: np.ndarray | None = None) -> sp.csc_matrix:
@@ -191,10 +248,13 @@ class RealTimeIteration:
 
     def _near(self, violation: np.ndarray) -> bool:
         """Near enough to apply: the first interval (the one the loop applies) within
-        ``constr_viol_tol``, the plan but for its last RTI_TAIL intervals within RTI_HORIZON_VIOL."""
+        ``constr_viol_tol``, the plan but for its last RTI_TAIL intervals within RTI_HORIZON_VIOL,
+        and those but for the last RTI_FRESH within RTI_TAIL_VIOL."""
         per = self.nlp.constraints_per_interval
         applied, planned = violation[:per], violation[: max(per, len(violation) - RTI_TAIL * per)]
-        return bool(applied.max() <= self.nlp.settings.constr_viol_tol and planned.max() <= RTI_HORIZON_VIOL)
+        tail = violation[: max(per, len(violation) - RTI_FRESH * per)]
+        return bool(applied.max() <= self.nlp.settings.constr_viol_tol and planned.max() <= RTI_HORIZON_VIOL
+                    and tail.max() <= RTI_TAIL_VIOL)
 
     def newton(self, guess, p, lbx, ubx, lam_x, lam_g, max_iter: int | None = None, until_near: bool = True):
         """Up to ``max_iter`` (default the settings' ``rti_max_iter``) primal-dual Newton steps at
