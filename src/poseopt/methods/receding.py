@@ -360,8 +360,8 @@ def _best_end_phase_start(nlp: HorizonNLP, solver, sol: Solution, cold: np.ndarr
 
 def _feasible(plan: Solution, big_n: int) -> int:
     """How many of a plan's intervals a fallback may apply: those that meet the constraints (all of
-    a converged IPOPT plan; of a real-time iteration's, the leading ones within constr_viol_tol --
-    its later intervals are a prediction, mm off the path near the horizon's end)."""
+    a converged IPOPT plan; of a real-time iteration's, the leading ones within rti.RTI_FALLBACK_VIOL
+    -- its later intervals are a prediction, mm off the path near the horizon's end)."""
     return big_n if plan.feasible_intervals is None else min(big_n, plan.feasible_intervals)
 
 

@@ -106,6 +106,7 @@ class RealTimeIteration:
         self.firmed = 0  # Newton-step plans converged by IPOPT when the loop had to fall back on them (firm_up)
         # the last Newton-step plans (consecutive steps, newest last) with their NLPs' p, lbx, ubx (firm_up)
         self._history: list[tuple[Solution, np.ndarray, np.ndarray, np.ndarray]] = []
+        self._newton_last = False  # the last solve was an accepted Newton step
 
     # ------------------------------------------------------------------ set-up
     @staticmethod
@@ -162,7 +163,10 @@ class RealTimeIteration:
             sol = Solution(x=w, lam_x=z_u - z_l, lam_g=lam, status=RTI_STATUS, success=True,
                            iterations=iterations, seconds=time.perf_counter() - started,
                            feasible_intervals=int(np.argmin(within)) if not within.all() else self.nlp.N)
-            self._history = (self._history + [(sol, p, lbx, ubx)])[-(RTI_FRESH + 1):]
+            # (consecutive Newton-step results are consecutive steps, each of which applied its plan)
+            self._history = (self._history if self._newton_last else []) + [(sol, p, lbx, ubx)]
+            self._history = self._history[-(RTI_FRESH + 1):]
+            self._newton_last = True
             return sol
         self.fallbacks += 1  # not near enough: IPOPT from the same warm start
         sol = self._ipopt(guess, p, lbx, ubx, lam_x, lam_g)
@@ -171,8 +175,11 @@ class RealTimeIteration:
         return sol
 
     def _ipopt(self, *args: np.ndarray | None) -> Solution:
-        """IPOPT's solve; a converged plan is the loop's next to fall back on (not a Newton step's)."""
+        """IPOPT's solve.  A converged plan is the loop's next to fall back on, not a Newton
+        step's: the history is then dropped; after a failed one it is kept for ``firm_up`` (the
+        loop calls it next, in the same step) and dropped at the next Newton step."""
         sol = self.ipopt.solve(*args)
+        self._newton_last = False
         if sol.success:
             self._history = []
         return sol
