@@ -207,7 +207,6 @@ def test_a_fallback_applies_only_the_intervals_of_the_last_plan_that_meet_the_co
     assert len(run.states) == 8  # (an IPOPT plan, all feasible, would have been applied at step 4 too)
 
 
-
 def test_a_plan_to_fall_back_on_is_firmed_up_to_a_feasible_one_holding_its_applied_interval(fixed_timing):
     """When the loop must fall back on a Newton-step plan whose later intervals are off the
     constraints, ``firm_up`` converges that plan's own NLP with IPOPT, its first interval (already
