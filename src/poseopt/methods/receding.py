@@ -34,7 +34,7 @@ from __future__ import annotations
 import time
 from collections import Counter
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Callable, Protocol
 
 import numpy as np
 
@@ -261,34 +261,36 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
                 plan = task.extend(terms, plan, t0)
             p, lbx, ubx = task.step(x, t0, u_prev, plan)
             started = time.perf_counter()
+            cold: Solution | None = None  # this step's solve from the cold guess, if it made one after a warm start
             with ctrl_c.abortable():
                 if previous is not None and offset > 0:  # the last step applied a fallback: start cold
                     # (its warm start from this plan and its cold retry both failed; warm starts from the
                     # stale plan were seen to take 10x as long as a cold start to fail again, see the module doc)
                     result.fallback_cold_starts += 1
-                    sol = solver.solve(task.cold_guess(terms, x, t0), p, lbx, ubx)
+                    sol = cold = solver.solve(task.cold_guess(terms, x, t0), p, lbx, ubx)
                 elif previous is not None:  # warm start: the last converged plan, shifted to the current step
                     shifts = offset + 1
                     sol = solver.solve(plan, p, lbx, ubx, _shifted(nlp, previous.lam_x, shifts, keep),
                                        _shifted(nlp, previous.lam_g, shifts, keep, per=nlp.constraints_per_interval))
                     if not sol.success and not ctrl_c.requested:  # retry once from a cold initial guess
                         result.retried += 1
-                        sol = solver.solve(task.cold_guess(terms, x, t0), p, lbx, ubx)
+                        sol = cold = solver.solve(task.cold_guess(terms, x, t0), p, lbx, ubx)
                 else:
                     sol = solver.solve(task.cold_guess(terms, x, t0), p, lbx, ubx)
                 if not sol.success and not ctrl_c.requested and task.relax(t0):  # rest later, if that helps
                     result.rest_relaxed += 1
                     p, lbx, ubx = task.step(x, t0, u_prev, plan)
                     sol = solver.solve(plan if plan is not None else task.cold_guess(terms, x, t0), p, lbx, ubx)
+                    cold = None  # (other bounds now)
                 if not result.end_phase_start and previous is not None and np.any(lbx == ubx) \
                         and not ctrl_c.requested:  # the end phase begins (a first step there is cold anyway)
-                    sol = _best_end_phase_start(nlp, solver, sol, task.cold_guess(terms, x, t0), p, lbx, ubx,
-                                                t0, result)
+                    sol = _best_end_phase_start(nlp, solver, sol, cold, lambda: task.cold_guess(terms, x, t0),
+                                                p, lbx, ubx, t0, result)
             if ctrl_c.requested:  # Ctrl-C: this step's solve was aborted; keep what was applied before it
                 result.interrupted = True
                 break
-            if not sol.success and previous is not None and offset == 0 and _feasible(previous, big_n) < big_n \
-                    and hasattr(solver, "firm_up"):  # a fallback on a plan feasible only in part: firm it up
+            if not sol.success and previous is not None and offset == 0 and hasattr(solver, "firm_up"):
+                # a fallback on a real-time iteration's plan: firmed up if feasible only in part (rti.py)
                 previous = solver.firm_up(previous) or previous
             result.step_seconds.append(time.perf_counter() - started)
             result.iterations.append(sol.iterations)
@@ -338,18 +340,21 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
     return result
 
 
-def _best_end_phase_start(nlp: HorizonNLP, solver, sol: Solution, cold: np.ndarray, p: np.ndarray,
-                          lbx: np.ndarray, ubx: np.ndarray, t0: float, result: RecedingResult) -> Solution:
+def _best_end_phase_start(nlp: HorizonNLP, solver, sol: Solution, cold: Solution | None,
+                          cold_guess: Callable[[], np.ndarray], p: np.ndarray, lbx: np.ndarray, ubx: np.ndarray,
+                          t0: float, result: RecedingResult) -> Solution:
     """The end phase's first step (module doc): ``sol`` (the warm start's), or the cold start's
-    plan if it converged to a lower cost; recorded in ``result.end_phase_start``."""
+    plan if it converged to a lower cost; recorded in ``result.end_phase_start``.  ``cold``: the
+    step's own solve from ``cold_guess()`` where the loop made one (its warm start failed, or it
+    started cold after a fallback); ``sol`` then is no warm start's."""
     result.end_phase_start = {"t_s": t0, "kept": "warm"}
     if nlp.settings.end_phase_start == "warm":
         return sol
-    alt = solver.solve(cold, p, lbx, ubx)
+    alt = cold if cold is not None else solver.solve(cold_guess(), p, lbx, ubx)
     if not alt.success and alt.applicable:  # (IPOPT's own, under real-time iterations too: a converged plan)
         polished = getattr(solver, "ipopt", solver).solve(alt.x, p, lbx, ubx, alt.lam_x, alt.lam_g)
         alt = polished if polished.success else alt
-    warm_cost = nlp.cost(sol.x, p) if sol.success else None
+    warm_cost = nlp.cost(sol.x, p) if sol.success and cold is None else None
     cold_cost = nlp.cost(alt.x, p) if alt.success else None
     result.end_phase_start.update({"warm_cost_J": warm_cost, "cold_cost_J": cold_cost})
     if cold_cost is not None and (warm_cost is None or cold_cost < warm_cost):

@@ -137,14 +137,12 @@ class RealTimeIteration:
         pattern = sp.csc_matrix((np.ones(len(rows)), (rows, cols)), shape=(n + m, n + m))
         pattern.sum_duplicates()
         pattern.sort_indices()
-        # position of entry (r, c) in the pattern's nonzeros: its column's range, searched for r
-        def positions(r: np.ndarray, c: np.ndarray) -> np.ndarray:
-            starts = pattern.indptr[c]
-            out = np.empty(len(r), dtype=np.int64)
-            for i, (row, col, start) in enumerate(zip(r, c, starts)):
-                out[i] = start + np.searchsorted(pattern.indices[start:pattern.indptr[col + 1]], row)
-            return out
-        return pattern, {name: positions(r, c) for name, (r, c) in parts.items()}
+        # position of entry (r, c) in the pattern's nonzeros, which run column by column and down
+        # each column: the key c * size + r of every nonzero is ascending, so a search finds it
+        size = n + m
+        keys = np.repeat(np.arange(size, dtype=np.int64), np.diff(pattern.indptr)) * size + pattern.indices
+        return pattern, {name: np.searchsorted(keys, np.asarray(c, np.int64) * size + r)
+                         for name, (r, c) in parts.items()}
 
     # ------------------------------------------------------------------ a step
     def solve(self, guess: np.ndarray, p: np.ndarray, lbx: np.ndarray, ubx: np.ndarray,
