@@ -69,7 +69,9 @@ def test_compare_writes_one_folder_per_method_and_a_table(compared):
         _check_folder(out / method, ["rail", "shoulder", "elbow"])
     summary = _check_folder(out / "mppo", ["rail", "shoulder", "elbow", "hex_x", "hex_y"])
     assert summary["steps"] > 0 and set(summary["step_ms"]) == {"median", "p95", "max"}
-    assert sum(summary["solver_status"].values()) >= summary["steps"]
+    # every applied step was solved once, or was one of the end phase's plan followed unsolved
+    assert summary["end_phase"] == "follow" and summary["end_phase_followed_steps"] > 0
+    assert sum(summary["solver_status"].values()) + summary["end_phase_followed_steps"] == summary["steps"]
     scaled = _check_folder(out / "smppo", ["rail", "shoulder", "elbow", "hex_x", "hex_y"])
     assert scaled["timing_law"] == "optimised" and scaled["duration_s"] < summary["duration_s"]
     _check_figures(out / "energy-ik")

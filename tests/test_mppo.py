@@ -12,7 +12,7 @@ import poseopt
 from poseopt.feasibility import start_pose
 from poseopt.methods.collocation import Collocation
 from poseopt.methods.mppo import COST_SCALE, IpoptSolver, build_horizon_nlp
-from poseopt.methods.receding import FixedTiming, run_receding
+from poseopt.methods.receding import FixedTiming, holding_torques, run_receding
 
 SETTINGS = {"horizon": 8, "h": 0.05, "degree": 3}
 
@@ -474,7 +474,7 @@ def test_the_end_phase_starts_from_the_cheaper_of_the_warm_and_a_cold_plan(short
     ``end_phase_start = "best"``, from a cold start too; the loop applies the plan of lower cost
     (the NLP's objective, evaluated here by CasADi from f itself) and records both; with
     ``"warm"`` no second solve is made."""
-    settings = dataclasses.replace(short.mppo, end_phase_start=start)
+    settings = dataclasses.replace(short.mppo, end_phase_start=start, end_phase="resolve")
     nlp = build_horizon_nlp(short.robot, short.drives, settings)
     solver = _Recording(nlp)
     q0 = start_pose(short, short.robot)
@@ -499,3 +499,47 @@ def test_the_end_phase_starts_from_the_cheaper_of_the_warm_and_a_cold_plan(short
     assert record["warm_cost_J"] == pytest.approx(costs["warm"] / COST_SCALE)
     assert record["cold_cost_J"] == pytest.approx(costs["cold"] / COST_SCALE)
     assert np.array_equal(applied, nlp.unpack((warm_sol if kept == "warm" else cold_sol).x)[0][0])
+
+
+def test_end_phase_follow_applies_its_plan_which_every_later_step_would_accept(short):
+    """``end_phase = "follow"``: after the end phase's first converged plan (whose horizon ends
+    where rest is required: the whole rest of the task) no step is solved; the intervals applied
+    are that plan's, one after the other, and the run ends at rest.  Each later step's NLP (its
+    parameters and bounds, as the task gives them) is met by the rest of the plan followed by rest
+    in its end pose, to the solver's tolerance: re-solving adds nothing the task asks for (only
+    intervals after the required rest); and the energy is that of the run that re-solves every
+    step, to 1e-4."""
+    settings = dataclasses.replace(short.mppo, end_phase="follow")
+    nlp = build_horizon_nlp(short.robot, short.drives, settings)
+    solver = _Recording(nlp)
+    q0 = start_pose(short, short.robot)
+    x0 = np.concatenate([q0, np.zeros(nlp.n)])
+    task = FixedTiming(nlp, short.path, short.timing)
+    run = run_receding(nlp, solver, task, x0)
+    step = round(run.end_phase_start["t_s"] / settings.h)
+    end_solves = [sol for (_, lbx, ubx, _), sol in solver.solves if np.any(lbx == ubx)]
+    assert len(end_solves) == 2  # the end phase's first step, warm and cold; then no solve at all
+    plan = end_solves[0 if run.end_phase_start["kept"] == "warm" else 1]
+    xs, us = nlp.unpack(plan.x)
+    followed = len(run.states) - step - 1
+    assert run.end_phase_followed == followed > 0
+    for k in range(followed + 1):  # bit for bit the plan's intervals
+        assert np.array_equal(run.states[step + k][1:], xs[k]) and np.array_equal(run.torques[step + k], us[k])
+    assert run.at_rest and run.path_end_time == pytest.approx(short.timing.duration)
+    g = ca.Function("g", [nlp.x, nlp.p], [nlp.g])
+    at_rest = xs[-1, -1]  # the plan's end: rest in the end pose, held by tau = -g(q)
+    hold = holding_torques(nlp, np.tile(at_rest[: nlp.n], (1, nlp.d, 1)))
+    for k in range(1, followed + 1):  # what step + k would have been asked: the rest of the plan, then rest
+        tail = nlp.pack(np.concatenate([xs[k:], np.tile(at_rest, (k, nlp.d, 1))]),
+                        np.concatenate([us[k:], np.tile(hold, (k, 1, 1))]))
+        x_k = run.states[step + k][0]
+        u_prev = run.torques[step + k - 1][-1]
+        p, lbx, ubx = task.step(x_k, (step + k) * settings.h, u_prev, tail)
+        residual = np.asarray(g(tail, p)).ravel()
+        violation = np.maximum(nlp.lbg - residual, residual - nlp.ubg).max()
+        assert violation < 10 * settings.constr_viol_tol
+        assert np.all(tail >= lbx - 1e-6) and np.all(tail <= ubx + 1e-6)
+    resolving = build_horizon_nlp(short.robot, short.drives, dataclasses.replace(settings, end_phase="resolve"))
+    resolved = run_receding(resolving, IpoptSolver(resolving), FixedTiming(resolving, short.path, short.timing), x0)
+    energy = sum(run.applied_energy)
+    assert energy == pytest.approx(sum(resolved.applied_energy), rel=1e-4)

@@ -25,7 +25,7 @@ from poseopt.methods.collocation import Collocation
 
 ik_module = importlib.import_module("poseopt.methods.ik")
 mppo_module = importlib.import_module("poseopt.methods.mppo")  # the module, not the function it exports
-TIMING_KEYS = {"solve_time_s", "step_ms", "mpc_step_ms", "mpc_solve_time_s", "offline_solve_time_s"}
+TIMING_KEYS = {"solve_time_s", "step_ms", "mpc_step_ms", "mpc_solve_time_s", "offline_solve_time_s", "end_phase_solve_s"}
 
 
 def _summary(folder: Path) -> dict:
@@ -125,8 +125,9 @@ def test_iteration_limit_of_one_is_recovered_by_the_cold_retry(short_scenario, t
     f = _derived(tmp_path, short_scenario, "[methods.mppo]\nmax_iter = 1\n")
     result = poseopt.run(poseopt.load_scenario(f), "mppo")
     s = result.summary()
-    assert s["status"] == "ok" and s["solver_status"] == {"Solve_Succeeded": s["steps"]}
-    assert s["retried_steps"] == s["steps"] - 1  # all but the first (cold anyway) step
+    solved = s["steps"] - s["end_phase_followed_steps"]  # (the end phase's plan is followed unsolved)
+    assert s["status"] == "ok" and s["solver_status"] == {"Solve_Succeeded": solved}
+    assert s["retried_steps"] == solved - 1  # all but the first (cold anyway) step
     assert s["fallback_steps"] == [] and s["at_rest"] and s["max_error_m"] < 1e-8
 
 

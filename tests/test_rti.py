@@ -150,10 +150,11 @@ def test_a_run_of_real_time_iterations_holds_the_path_and_matches_ipopts_energy(
     ipopt, rti = (r.trajectory for r in runs)
     info = rti.info
     assert info["solver"] == "rti" and info["status"] == "ok" and info["at_rest"]
-    # Newton steps but for the cold start and the end phase (IPOPT's), and where they fell back
-    assert info["fallback_steps"] == [] and info["rti_end_phase_steps"] > 0
+    # Newton steps but for the cold start and the end phase's first step (IPOPT's; its plan is then
+    # followed, unsolved), and where they fell back
+    assert info["fallback_steps"] == [] and info["rti_end_phase_steps"] == 1 and info["end_phase_followed_steps"] > 0
     ipopt_steps = 1 + info["rti_end_phase_steps"] + info["rti_fallbacks"]
-    assert info["solver_status"][RTI_STATUS] == info["steps"] - ipopt_steps
+    assert info["solver_status"][RTI_STATUS] == info["steps"] - ipopt_steps - info["end_phase_followed_steps"]
     assert info["solver_status"][RTI_STATUS] >= 0.3 * info["steps"]
     tcp = np.array([np.asarray(short.robot.forward_kinematics(q)).ravel() for q in rti.q])
     ref = short.path.position(rti.s)
@@ -260,3 +261,57 @@ def test_a_plan_is_firmed_up_from_an_earlier_step_when_the_last_steps_nlp_fails(
     g = rti._g(firm.x, p)[0]
     rows = (nlp.N - 1) * nlp.constraints_per_interval
     assert np.abs(g - np.clip(g, nlp.lbg, nlp.ubg))[:rows].max() <= nlp.settings.constr_viol_tol
+
+
+class _EndFixedAtStep(FixedTiming):
+    """C's task, but as if a plan fixed the end time at step ``at`` (sMPPO's ``fixes_end``),
+    recording the plans it is shown."""
+
+    def __init__(self, nlp, path, timing, at: int) -> None:
+        super().__init__(nlp, path, timing)
+        self.at, self.shown = at, {}
+
+    def fixes_end(self, x, plan):  # (asked before step(): steps is still the last step's)
+        return self.steps + 1 == self.at
+
+    def step(self, x, t0, u_prev, plan):
+        self.steps = round(t0 / self.nlp.settings.h)
+        self.shown[self.steps] = plan
+        return super().step(x, t0, u_prev, plan)
+
+
+def test_a_newton_plan_that_would_fix_the_end_is_converged_first(short, fixed_timing):
+    """A plan's tail decides when sMPPO's end time is fixed, and a Newton step's tail is a
+    prediction; so where the task says the next step's plan would fix it, the loop has IPOPT
+    converge the last Newton step's NLP (``firm_up`` with ``converge``, which does so even where
+    the plan meets the constraints already; its applied first interval held), and the task decides
+    on that plan shifted -- a plan that meets every constraint of the last step's NLP."""
+    nlp, _, x0 = fixed_timing
+    task = _EndFixedAtStep(nlp, short.path, short.timing, at=8)
+    task.max_steps = 9
+    rti = RealTimeIteration(nlp)
+    solved, firmed = {}, []
+    solve, firm_up = rti.solve, rti.firm_up
+
+    def recording_solve(guess, p, lbx, ubx, lam_x=None, lam_g=None):
+        solved[task.steps] = (p, lbx, ubx, sol := solve(guess, p, lbx, ubx, lam_x, lam_g))
+        return sol
+
+    def recording_firm_up(plan, converge=False):
+        firmed.append((plan, converge, sol := firm_up(plan, converge)))
+        return sol
+
+    rti.solve, rti.firm_up = recording_solve, recording_firm_up
+    run = run_receding(nlp, rti, task, x0)
+    p7, lbx7, ubx7, last = solved[7]
+    assert last.status == RTI_STATUS and last.feasible_intervals is not None  # a Newton step's plan
+    assert len(firmed) == 1 and run.end_checked == 1 and rti.firmed == 0
+    plan, converge, firm = firmed[0]
+    assert plan is last and converge and firm is not None and firm.success and firm.feasible_intervals is None
+    per = nlp.per_interval
+    assert np.array_equal(firm.x[:per], last.x[:per]) and np.array_equal(run.states[7][1:], nlp.unpack(last.x)[0][0])
+    g = rti._g(firm.x, p7)[0]
+    assert np.abs(g - np.clip(g, nlp.lbg, nlp.ubg)).max() <= nlp.settings.constr_viol_tol
+    assert np.all(firm.x >= lbx7) and np.all(firm.x <= ubx7)
+    assert np.array_equal(task.shown[8], nlp.shift(firm.x, keep=nlp.kept_end(firm.x), path_state=True))
+    assert not np.allclose(firm.x, last.x, rtol=0.0, atol=1e-9)  # (the Newton plan was not converged yet)

@@ -81,6 +81,7 @@ class MPPOSettings:
     solver: str = "ipopt"  # warm steps: "ipopt" (converged to tol) | "rti" (real-time iterations, methods/rti.py)
     rti_max_iter: int = 2  # "rti": Newton steps per warm step at most (then IPOPT, if not near enough)
     end_phase_start: str = "best"  # the end phase's first step: "best" of its warm and a cold solve | "warm" only
+    end_phase: str = "follow"  # after it: "follow" its plan (the whole rest of the task) | "resolve" every step
 
 
 @dataclass(frozen=True)
@@ -167,6 +168,7 @@ def _mppo_settings(c: _Table, m: MPPOSettings, cls: type = MPPOSettings, **extra
         solver=c.string("solver", m.solver, choices=("ipopt", "rti")),
         rti_max_iter=c.integer("rti_max_iter", m.rti_max_iter, ge=1, le=100),
         end_phase_start=c.string("end_phase_start", m.end_phase_start, choices=("best", "warm")),
+        end_phase=c.string("end_phase", m.end_phase, choices=("follow", "resolve")),
         **extra,
     )
 

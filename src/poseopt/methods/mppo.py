@@ -569,9 +569,13 @@ def assemble(nlp: HorizonNLP, run, s_of_t, sd_of_t, method: str, solve_time: flo
         # (per step: IPOPT's iterations, or with "rti" the Newton steps, plus IPOPT's where it fell back)
         "ipopt_iterations": {"median": float(np.median(run.iterations)), "max": int(max(run.iterations))},
         **({"rti_fallbacks": run.rti_fallbacks, "rti_end_phase_steps": run.rti_end_phase,
-            "rti_firmed_plans": run.rti_firmed, "rti_max_iter": nlp.settings.rti_max_iter}
+            "rti_firmed_plans": run.rti_firmed, "rti_end_checks": run.end_checked,
+            "rti_max_iter": nlp.settings.rti_max_iter}
            if nlp.settings.solver == "rti" else {}),
         "end_phase_start": run.end_phase_start,  # {} if the run never got there
+        "end_phase": nlp.settings.end_phase,  # "follow": its first converged plan applied as it is
+        "end_phase_followed_steps": run.end_phase_followed,
+        "end_phase_solve_s": run.end_phase_seconds,  # {"first_step", "all"} (timing: differs from run to run)
         "solver_status": dict(run.status),
         "retried_steps": run.retried,
         "barrier_retried_steps": run.barrier_retried,  # warm solves redone with IPOPT's adaptive barrier update

@@ -24,6 +24,17 @@ stays with the ending it comes from; on the reference's first end-phase step the
 plan was 183 J (C) and 165 J (D) cheaper over the horizon, and on 3 joints, whose warm start had
 the low ending already, as cheap (docs/results.md) -- where before, which ending a run took
 depended on tiny differences of the state it entered the end phase in (docs/performance.md).
+That first step's horizon ends where rest is required (C: at T + ``rest_after``, or within an
+interval after it; D: at the end time the task fixes), so its plan is the whole rest of the task.  With ``end_phase = "follow"``
+the loop applies that plan to the end without solving again; with ``"resolve"`` each later step
+is solved anew, and its NLP is not the tail of the first one: the horizon keeps its length, so
+its last intervals lie after the required rest, where holding the end pose still costs losses,
+and each step weighs the end pose's holding power a little more than the task does (the run
+ends at rest).  Every later step's NLP is met by the rest of the plan followed by rest in its
+end pose (tests), so re-solving buys nothing the task asks for, only that bias; on the reference
+it took 21.8 s of C's run and 100 s of D's (docs/performance.md).  Under real-time iterations a
+plan's tail also decides when sMPPO's end time is fixed (``fixes_end``), and a Newton step's tail
+is a prediction: such a plan is converged by IPOPT (``firm_up``) before it may fix the end.
 The run ends when the path is done and every joint is at rest, or ``settle_limit`` seconds after
 the path's end (reported).  Ctrl-C aborts the running solve and ends the loop with what was
 applied before it (``interrupted``); a step whose solution is not finite and has nothing to fall
@@ -76,6 +87,9 @@ class RecedingResult:
     rti_firmed: int = 0  # solver "rti": Newton-step plans converged by IPOPT before a fallback on them
     # the end phase's first step (end_phase_start "best"): when, both plans' cost [J], which was kept
     end_phase_start: dict = field(default_factory=dict)
+    end_checked: int = 0  # solver "rti": Newton-step plans converged by IPOPT before they fixed the end (sMPPO)
+    end_phase_seconds: dict = field(default_factory=dict)  # [s] the end phase's solves: its first step's, all
+    end_phase_followed: int = 0  # end_phase "follow": steps that applied the end phase's plan without a solve
 
 
 def ik_states(nlp: HorizonNLP, terms: IKTerms, x0: np.ndarray, references: np.ndarray,
@@ -168,6 +182,7 @@ class HorizonTask(Protocol):
     def extend(self, terms: IKTerms, plan: np.ndarray, t0: float) -> np.ndarray: ...  # the shifted plan's new last interval
     def relax(self, t0: float) -> bool: ...  # loosen what made this step infeasible, if anything
     def path_done(self, x: np.ndarray, t: float) -> bool: ...
+    def fixes_end(self, x: np.ndarray, plan: np.ndarray) -> bool: ...  # step() with this plan fixes the end time
     def rest_control(self, x: np.ndarray) -> np.ndarray: ...
     def speeds(self, x: np.ndarray) -> np.ndarray: ...  # all zero at rest
     def applied(self, states: np.ndarray, controls: np.ndarray, t: float) -> str: ...  # "" or why to stop
@@ -222,6 +237,10 @@ class FixedTiming:
     def path_done(self, x: np.ndarray, t: float) -> bool:
         return t >= self.timing.duration - 1e-9
 
+    def fixes_end(self, x: np.ndarray, plan: np.ndarray) -> bool:
+        """Never: the end time is the timing law's (no plan decides it)."""
+        return False
+
     def rest_control(self, x: np.ndarray) -> np.ndarray:
         """The control that holds the robot at rest: tau = -g(q)."""
         return -np.asarray(self.nlp.robot.gravity(x[: self.nlp.n])).ravel()
@@ -248,6 +267,8 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
     offset = 0  # intervals of `previous` already applied since it was solved
     energy = 0.0
     path_end: float | None = None  # when the path was done
+    following = False  # end_phase "follow": the converged end-phase plan in `previous` is applied as it is
+    end_phase_from = 0  # index in result.step_seconds of the end phase's first step
     bar = progress(range(task.max_steps), desc=f"{label}: steps", unit="step")
     with trap() as ctrl_c:
         for step in bar:
@@ -259,56 +280,85 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
             plan = _shifted(nlp, previous.x, offset + 1, keep, path_state=True) if previous is not None else None
             if plan is not None and settings.shift == "extend":
                 plan = task.extend(terms, plan, t0)
-            p, lbx, ubx = task.step(x, t0, u_prev, plan)
             started = time.perf_counter()
-            cold: Solution | None = None  # this step's solve from the cold guess, if it made one after a warm start
-            with ctrl_c.abortable():
-                if previous is not None and offset > 0:  # the last step applied a fallback: start cold
-                    # (its warm start from this plan and its cold retry both failed; warm starts from the
-                    # stale plan were seen to take 10x as long as a cold start to fail again, see the module doc)
-                    result.fallback_cold_starts += 1
-                    sol = cold = solver.solve(task.cold_guess(terms, x, t0), p, lbx, ubx)
-                elif previous is not None:  # warm start: the last converged plan, shifted to the current step
-                    shifts = offset + 1
-                    sol = solver.solve(plan, p, lbx, ubx, _shifted(nlp, previous.lam_x, shifts, keep),
-                                       _shifted(nlp, previous.lam_g, shifts, keep, per=nlp.constraints_per_interval))
-                    if not sol.success and not ctrl_c.requested:  # retry once from a cold initial guess
-                        result.retried += 1
-                        sol = cold = solver.solve(task.cold_guess(terms, x, t0), p, lbx, ubx)
-                else:
-                    sol = solver.solve(task.cold_guess(terms, x, t0), p, lbx, ubx)
-                if not sol.success and not ctrl_c.requested and task.relax(t0):  # rest later, if that helps
-                    result.rest_relaxed += 1
-                    p, lbx, ubx = task.step(x, t0, u_prev, plan)
-                    sol = solver.solve(plan if plan is not None else task.cold_guess(terms, x, t0), p, lbx, ubx)
-                    cold = None  # (other bounds now)
-                if not result.end_phase_start and previous is not None and np.any(lbx == ubx) \
-                        and not ctrl_c.requested:  # the end phase begins (a first step there is cold anyway)
-                    sol = _best_end_phase_start(nlp, solver, sol, cold, lambda: task.cold_guess(terms, x, t0),
-                                                p, lbx, ubx, t0, result)
-            if ctrl_c.requested:  # Ctrl-C: this step's solve was aborted; keep what was applied before it
-                result.interrupted = True
-                break
-            if not sol.success and previous is not None and offset == 0 and hasattr(solver, "firm_up"):
-                # a fallback on a real-time iteration's plan: firmed up if feasible only in part (rti.py)
-                previous = solver.firm_up(previous) or previous
-            result.step_seconds.append(time.perf_counter() - started)
-            result.iterations.append(sol.iterations)
-            result.barrier_retried += int(sol.barrier_retried)
-            result.status[sol.status] += 1
-            if sol.success:
-                previous, offset = sol, 0
-            elif previous is not None and offset + 1 < _feasible(previous, big_n):  # the previous plan's next interval
+            if plan is not None and offset == 0 and previous.feasible_intervals is not None \
+                    and hasattr(solver, "firm_up") and task.fixes_end(x, plan):
+                # a real-time iteration's plan would fix the end time (sMPPO), which its tail decides: a
+                # Newton step's tail is a prediction (seen: the end fixed 1.2 s early), so IPOPT converges it
+                firmed = None
+                with ctrl_c.abortable():
+                    firmed = solver.firm_up(previous, converge=True)
+                if ctrl_c.requested:
+                    result.interrupted = True
+                    break
+                if firmed is not None:
+                    result.end_checked += 1
+                    previous, keep = firmed, nlp.kept_end(firmed.x)
+                    plan = _shifted(nlp, previous.x, 1, keep, path_state=True)
+                    if settings.shift == "extend":
+                        plan = task.extend(terms, plan, t0)
+            p, lbx, ubx = task.step(x, t0, u_prev, plan)
+            if following and offset + 1 < _feasible(previous, big_n):  # end_phase "follow": its plan, unsolved
                 offset += 1
-                result.fallback_steps.append(step)
-            elif not sol.applicable:  # nothing sane to apply (NaN): stop, keep what was applied
-                result.failed = (f"step {step} (t = {t0:.3f} s) ended {sol.status}, its cold retry too, and no "
-                                 "converged plan was left to fall back on")
-                break
-            else:  # nothing converged to fall back on: apply the best found, and say so
-                previous, offset = sol, 0
-                result.fallback_steps.append(step)
-                result.unconverged_steps.append(step)
+                result.end_phase_followed += 1
+            else:
+                following = False
+                cold: Solution | None = None  # this step's solve from the cold guess, if it made one after a warm start
+                with ctrl_c.abortable():
+                    if previous is not None and offset > 0:  # the last step applied a fallback: start cold
+                        # (its warm start from this plan and its cold retry both failed; warm starts from the
+                        # stale plan were seen to take 10x as long as a cold start to fail again, see the module doc)
+                        result.fallback_cold_starts += 1
+                        sol = cold = solver.solve(task.cold_guess(terms, x, t0), p, lbx, ubx)
+                    elif previous is not None:  # warm start: the last converged plan, shifted to the current step
+                        shifts = offset + 1
+                        sol = solver.solve(plan, p, lbx, ubx, _shifted(nlp, previous.lam_x, shifts, keep),
+                                           _shifted(nlp, previous.lam_g, shifts, keep, per=nlp.constraints_per_interval))
+                        if not sol.success and not ctrl_c.requested:  # retry once from a cold initial guess
+                            result.retried += 1
+                            sol = cold = solver.solve(task.cold_guess(terms, x, t0), p, lbx, ubx)
+                    else:
+                        sol = solver.solve(task.cold_guess(terms, x, t0), p, lbx, ubx)
+                    if not sol.success and not ctrl_c.requested and task.relax(t0):  # rest later, if that helps
+                        result.rest_relaxed += 1
+                        p, lbx, ubx = task.step(x, t0, u_prev, plan)
+                        sol = solver.solve(plan if plan is not None else task.cold_guess(terms, x, t0), p, lbx, ubx)
+                        cold = None  # (other bounds now)
+                    if not result.end_phase_start and previous is not None and np.any(lbx == ubx) \
+                            and not ctrl_c.requested:  # the end phase begins (a first step there is cold anyway)
+                        end_phase_from = len(result.step_seconds)  # (this step's entry)
+                        sol = _best_end_phase_start(nlp, solver, sol, cold, lambda: task.cold_guess(terms, x, t0),
+                                                    p, lbx, ubx, t0, result)
+                if ctrl_c.requested:  # Ctrl-C: this step's solve was aborted; keep what was applied before it
+                    result.interrupted = True
+                    break
+                if not sol.success and previous is not None and offset == 0 and hasattr(solver, "firm_up"):
+                    # a fallback on a real-time iteration's plan: firmed up if feasible only in part (rti.py)
+                    with ctrl_c.abortable():
+                        previous = solver.firm_up(previous) or previous
+                    if ctrl_c.requested:
+                        result.interrupted = True
+                        break
+                result.step_seconds.append(time.perf_counter() - started)
+                result.iterations.append(sol.iterations)
+                result.barrier_retried += int(sol.barrier_retried)
+                result.status[sol.status] += 1
+                if sol.success:
+                    previous, offset = sol, 0
+                elif previous is not None and offset + 1 < _feasible(previous, big_n):  # the previous plan's next interval
+                    offset += 1
+                    result.fallback_steps.append(step)
+                elif not sol.applicable:  # nothing sane to apply (NaN): stop, keep what was applied
+                    result.failed = (f"step {step} (t = {t0:.3f} s) ended {sol.status}, its cold retry too, and no "
+                                     "converged plan was left to fall back on")
+                    break
+                else:  # nothing converged to fall back on: apply the best found, and say so
+                    previous, offset = sol, 0
+                    result.fallback_steps.append(step)
+                    result.unconverged_steps.append(step)
+                if settings.end_phase == "follow" and sol.success and previous.feasible_intervals is None \
+                        and np.any(lbx == ubx):
+                    following = True  # a converged plan of the end phase: the whole rest of the task
             xs, us = nlp.unpack(previous.x)
             k = min(offset, big_n - 1)
             interval_states = np.vstack([x[None, :], xs[k]])
@@ -335,6 +385,10 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
                 result.settle_time = t0 + h - path_end
                 break
     result.path_end_time = path_end
+    if result.end_phase_start and len(result.step_seconds) > end_phase_from:  # what the end phase's solves
+        # took [s]: its first step (with "best", two solves), and all of them
+        result.end_phase_seconds = {"first_step": result.step_seconds[end_phase_from],
+                                    "all": float(sum(result.step_seconds[end_phase_from:]))}
     if hasattr(bar, "close"):
         bar.close()
     return result

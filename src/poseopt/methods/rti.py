@@ -182,7 +182,7 @@ class RealTimeIteration:
             self._history = []
         return sol
 
-    def firm_up(self, plan: Solution) -> Solution | None:
+    def firm_up(self, plan: Solution, converge: bool = False) -> Solution | None:
         """The last Newton-step plan, which the loop is about to fall back on, replaced by one
         IPOPT converged: a plan feasible to (nearly) the horizon's end instead of only its leading
         ``feasible_intervals``.  Tried on the NLP of the last step, then of the steps before it
@@ -191,11 +191,12 @@ class RealTimeIteration:
         part in the fresh intervals the check leaves out -- and the converged plan shifted to the
         last step (so that its first interval is the one applied there; ``feasible_intervals``
         N - j for the j-th step back).  None if ``plan`` is not the last Newton-step plan, is
-        feasible throughout already, or IPOPT converges on none of them.  Measured on the 3-joint
-        reference's corner P2 (64 steps without a feasible plan, docs/performance.md)."""
+        feasible throughout already (unless ``converge``: a plan feasible throughout whose tail is
+        to decide something, see ``receding``), or IPOPT converges on none of them.  Measured on
+        the 3-joint reference's corner P2 (64 steps without a feasible plan, docs/performance.md)."""
         history = self._history
         if not history or history[-1][0] is not plan or plan.feasible_intervals is None \
-                or plan.feasible_intervals >= self.nlp.N:
+                or (plan.feasible_intervals >= self.nlp.N and not converge):
             return None
         per, nlp = self.nlp.per_interval, self.nlp
         for back in range(len(history)):
@@ -206,7 +207,7 @@ class RealTimeIteration:
             sol = self.ipopt.solve(guess, p, lbx, ubx, base.lam_x, base.lam_g)
             if not sol.success:
                 continue
-            self.firmed += 1
+            self.firmed += int(not converge)
             x, lam_x, lam_g = sol.x, sol.lam_x, sol.lam_g
             for _ in range(back):  # (the last ``back`` intervals then made up: not feasible)
                 x, lam_x = nlp.shift(x, keep=0, path_state=True), nlp.shift(lam_x, keep=0)

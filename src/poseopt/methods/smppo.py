@@ -76,13 +76,8 @@ class ScaledTiming:
 
     def step(self, x: np.ndarray, t0: float, u_prev: np.ndarray, plan: np.ndarray | None):
         nlp, settings, length = self.nlp, self.settings, self.path.length
-        s_plan = nlp.unpack(plan)[0][:, -1, self.i_s] if plan is not None else np.full(nlp.N, x[self.i_s])
-        s_end = s_plan[-1]
-        # The plan is at the path's end (and so its TCP at rest) a quarter horizon before its own end:
-        # the rest can be required from the horizon's end on without asking for a sudden stop.
-        settled = s_plan[-max(1, nlp.N // 4):] >= length - ARRIVE_TOL
-        nearly = x[self.i_s] >= length - NEAR_END and s_end >= length - ARRIVE_TOL  # the last millimetre
-        arrives = self.rest_from is not None or bool(settled.all()) or nearly or x[self.i_s] >= length - END_TOL
+        s_end = self._plan_s(x, plan)[-1]
+        arrives = self.rest_from is not None or self.fixes_end(x, plan)
         remaining = -1.0 if arrives else (length - s_end) / settings.feed_max  # path time left, at least
         progress = settings.progress_weight
         if progress is None:  # what a metre of the rest of the path costs, at least: the holding
@@ -105,6 +100,24 @@ class ScaledTiming:
         if self.rest_from is not None or self.done_from is not None:
             lbx, ubx = self._at_the_end(lbx, ubx, t0)
         return p, lbx, ubx
+
+    def _plan_s(self, x: np.ndarray, plan: np.ndarray | None) -> np.ndarray:
+        """(N,) s at the ends of the (shifted) plan's intervals; without a plan, where s is now."""
+        return self.nlp.unpack(plan)[0][:, -1, self.i_s] if plan is not None else np.full(self.nlp.N, x[self.i_s])
+
+    def fixes_end(self, x: np.ndarray, plan: np.ndarray | None) -> bool:
+        """Whether :meth:`step` fixes the end time at this step (False once it is fixed): the plan
+        at the path's end (and so its TCP at rest) for the last quarter of its horizon, so that rest
+        can be required from the horizon's end on without asking for a sudden stop; or the robot
+        within NEAR_END of it and the plan there by its end; or the path done.  A plan's tail is
+        what decides it, so the loop has a real-time iteration's plan converged first."""
+        if self.rest_from is not None:  # (fixed already)
+            return False
+        nlp, length = self.nlp, self.path.length
+        s_plan = self._plan_s(x, plan)
+        settled = s_plan[-max(1, nlp.N // 4):] >= length - ARRIVE_TOL
+        nearly = x[self.i_s] >= length - NEAR_END and s_plan[-1] >= length - ARRIVE_TOL  # the last millimetre
+        return bool(settled.all()) or nearly or x[self.i_s] >= length - END_TOL
 
     def relax(self, t0: float) -> bool:
         """Where the fixed terminal time makes a step infeasible, move it later by a quarter horizon."""
