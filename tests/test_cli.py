@@ -68,7 +68,8 @@ def test_compare_writes_one_folder_per_method_and_a_table(compared):
     for method in ("ik", "energy-ik", "mppo-3joint"):
         _check_folder(out / method, ["rail", "shoulder", "elbow"])
     summary = _check_folder(out / "mppo", ["rail", "shoulder", "elbow", "hex_x", "hex_y"])
-    assert summary["steps"] > 0 and set(summary["step_ms"]) == {"median", "p95", "max"}
+    assert summary["steps"] > 0 and set(summary["step_ms"]) == set(summary["step_cpu_ms"]) == {"median", "p95", "max"}
+    assert "cpu ms" in printed
     # every applied step was solved once, or was one of the end phase's plan followed unsolved
     assert summary["end_phase"] == "follow" and summary["end_phase_followed_steps"] > 0
     assert sum(summary["solver_status"].values()) + summary["end_phase_followed_steps"] == summary["steps"]
@@ -124,3 +125,17 @@ def test_compare_refuses_a_bad_jobs_count(jobs, tmp_path, capsys):
     err = capsys.readouterr().err
     assert f"argument --jobs: must be a whole number >= 1, got '{jobs}'" in err and "Traceback" not in err
     assert not (tmp_path / "out").exists()  # nothing started
+
+
+@pytest.mark.parametrize(("cores", "todo", "jobs"), [
+    (2, ["mppo", "smppo", "mppo-3joint", "energy-ik", "ik"], 3),  # three long runs side by side on 2 cores
+    (2, ["mppo", "ik"], 2), (2, ["ik", "energy-ik"], 2), (1, ["mppo", "smppo", "mppo-3joint"], 1),
+    (4, ["mppo", "smppo", "mppo-3joint"], 4),
+])
+def test_compare_computes_the_receding_horizon_runs_side_by_side_by_default(monkeypatch, cores, todo, jobs):
+    """Default ``--jobs``: one per core, and on 2+ cores at least one per receding-horizon run (three
+    about equally long runs on two cores end after ~1.5 runs' time together, not 2); one core: in turn."""
+    from poseopt import cli
+
+    monkeypatch.setattr(cli, "_cores", lambda: cores)
+    assert cli._default_jobs(todo) == jobs

@@ -25,7 +25,8 @@ from poseopt.methods.collocation import Collocation
 
 ik_module = importlib.import_module("poseopt.methods.ik")
 mppo_module = importlib.import_module("poseopt.methods.mppo")  # the module, not the function it exports
-TIMING_KEYS = {"solve_time_s", "step_ms", "mpc_step_ms", "mpc_solve_time_s", "offline_solve_time_s", "end_phase_solve_s"}
+TIMING_KEYS = {"solve_time_s", "step_ms", "mpc_step_ms", "mpc_solve_time_s", "offline_solve_time_s", "end_phase_solve_s",
+               "step_cpu_ms"}
 
 
 def _summary(folder: Path) -> dict:

@@ -46,7 +46,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="recompute every method (default: reuse a finished result of the same scenario and version)")
     p.add_argument("--jobs", type=_jobs, default=None,
                    help="how many methods to compute at the same time, each in a process of its own "
-                        "(default: one per CPU core; 1: one after the other in this process)")
+                        "(default: one per CPU core, and at least one per receding-horizon method on 2+ cores; "
+                        "1: one after the other in this process)")
     p = sub.add_parser("validate", help="check a scenario file and the reachability of its path")
     p.add_argument("scenario", help=scen)
     return parser
@@ -67,6 +68,19 @@ def _cores() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
         return os.cpu_count() or 1
+
+
+RECEDING = ("mppo", "smppo", "mppo-3joint")  # the long runs (minutes each on the reference, about equally long)
+
+
+def _default_jobs(todo: list[str]) -> int:
+    """compare's default ``--jobs``: one per CPU core, and on a machine of two or more cores at
+    least one per receding-horizon run to compute.  Three about equally long runs on two cores end
+    together after ~1.5 runs' time side by side, against 2 runs' time two, then one (the
+    reference, 2 cores: 341 s against 434 s, the same results; each step then takes longer in
+    wall time, not in CPU time: the table's "cpu ms")."""
+    cores = _cores()
+    return cores if cores < 2 else max(cores, sum(m in RECEDING for m in todo))
 
 
 OK_STATUS = ("converged", "Solve_Succeeded", "Solved_To_Acceptable_Level", RTI_STATUS)
@@ -152,7 +166,7 @@ def _compare(args: argparse.Namespace) -> int:
                   f"poseopt {__version__}; --fresh recomputes it)")
             reused[method] = result
     todo = [m for m in METHODS if m not in reused]
-    jobs = min(args.jobs or _cores(), len(todo))
+    jobs = min(args.jobs or _default_jobs(todo), len(todo))
     if jobs > 1:
         results, summaries, code = _compare_side_by_side(args, scenario, reused, todo, jobs)
     else:

@@ -563,8 +563,8 @@ def assemble(nlp: HorizonNLP, run, s_of_t, sd_of_t, method: str, solve_time: flo
         **({"stopped": run.stopped} if run.stopped else {}),
         "solve_time_s": solve_time,
         "steps": k_count,
-        "step_ms": {"median": float(np.median(step_ms)), "p95": float(np.percentile(step_ms, 95)),
-                    "max": float(step_ms.max())},
+        "step_ms": _stats(step_ms),  # wall time of the solved steps
+        **({"step_cpu_ms": _stats(1e3 * np.array(run.step_cpu_seconds))} if run.step_cpu_seconds else {}),
         "solver": nlp.settings.solver,  # "ipopt", or "rti": Newton steps on warm steps (IPOPT's where they fall back)
         # (per step: IPOPT's iterations, or with "rti" the Newton steps, plus IPOPT's where it fell back)
         "ipopt_iterations": {"median": float(np.median(run.iterations)), "max": int(max(run.iterations))},
@@ -606,6 +606,11 @@ def assemble(nlp: HorizonNLP, run, s_of_t, sd_of_t, method: str, solve_time: flo
         qdd=np.array(qdd), tau=np.array(tau), weights=np.array(weights), info=info,
         states=states, h=h, colloc=col, path_parameter=s_of_t,
     )
+
+
+def _stats(ms: np.ndarray) -> dict[str, float]:
+    """Median, p95 and max of step times [ms]."""
+    return {"median": float(np.median(ms)), "p95": float(np.percentile(ms, 95)), "max": float(ms.max())}
 
 
 def _paper_energy(nlp: HorizonNLP, t: np.ndarray, q: np.ndarray) -> float:

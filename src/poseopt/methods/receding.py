@@ -70,7 +70,9 @@ class RecedingResult:
     retried: int = 0
     fallback_steps: list[int] = field(default_factory=list)  # steps that applied something else
     unconverged_steps: list[int] = field(default_factory=list)  # ... an unconverged solution
-    step_seconds: list[float] = field(default_factory=list)
+    step_seconds: list[float] = field(default_factory=list)  # wall time of each solved step
+    step_cpu_seconds: list[float] = field(default_factory=list)  # ... and this process's CPU time (time.process_time):
+    # what the step costs on one core, also when other processes share the cores (compare --jobs)
     iterations: list[int] = field(default_factory=list)
     applied_energy: list[float] = field(default_factory=list)  # [J] each applied interval's energy
     settle_time: float = 0.0  # [s] after the path's end until at rest
@@ -280,7 +282,7 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
             plan = _shifted(nlp, previous.x, offset + 1, keep, path_state=True) if previous is not None else None
             if plan is not None and settings.shift == "extend":
                 plan = task.extend(terms, plan, t0)
-            started = time.perf_counter()
+            started, started_cpu = time.perf_counter(), time.process_time()
             if plan is not None and offset == 0 and previous.feasible_intervals is not None \
                     and hasattr(solver, "firm_up") and task.fixes_end(x, plan):
                 # a real-time iteration's plan would fix the end time (sMPPO), which its tail decides: a
@@ -340,6 +342,7 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
                         result.interrupted = True
                         break
                 result.step_seconds.append(time.perf_counter() - started)
+                result.step_cpu_seconds.append(time.process_time() - started_cpu)
                 result.iterations.append(sol.iterations)
                 result.barrier_retried += int(sol.barrier_retried)
                 result.status[sol.status] += 1

@@ -12,24 +12,25 @@ PAPER = {
 }
 
 COLUMNS = ("method", "energy J", "loss J", "mech J", "E-dV J", "no-regen J", "of A", "paper", "duration s",
-           "paper s", "RMSE m", "max err m", "solve s", "step ms")
+           "paper s", "RMSE m", "max err m", "solve s", "step ms", "cpu ms")
 
 
 def comparison_rows(summaries: dict[str, dict[str, Any]], reference: str = "ik") -> list[tuple[str, ...]]:
     """One row of strings a method: energy and its parts, share of A (and the paper's), duration,
-    errors, total solve time and median step time (receding-horizon methods)."""
+    errors, total solve time and median step time, wall and CPU (receding-horizon methods)."""
     e_ref = summaries[reference]["energy_J"] if reference in summaries else None
     rows = []
     for name, s in summaries.items():
         paper = PAPER.get(name, {})
         step = s.get("step_ms", {}).get("median")
+        cpu = s.get("step_cpu_ms", {}).get("median")  # (this process's CPU time: wall minus sharing the cores)
         rows.append((
             name, f"{s['energy_J']:.1f}", f"{s['energy_loss_J']:.1f}", f"{s['energy_mech_J']:.1f}",
             f"{s['energy_J'] - s['energy_potential_change_J']:.1f}", f"{s['energy_no_regen_J']:.1f}",
             f"{100 * s['energy_J'] / e_ref:.1f} %" if e_ref else "-", paper.get("share", "-"),
             f"{s['duration_s']:.2f}", paper.get("duration", "-"),
             f"{s['rmse_m']:.2e}", f"{s['max_error_dense_m']:.2e}", f"{s['solve_time_s']:.1f}",
-            f"{step:.0f}" if step is not None else "-",
+            f"{step:.0f}" if step is not None else "-", f"{cpu:.0f}" if cpu is not None else "-",
         ))
     return rows
 
