@@ -45,7 +45,12 @@ is off, so the NLP changes from one step to the next by more than the shift; the
 then follow a plan that is no longer near the optimum.  Seen on the short test path (3 s, the
 end phase a seventh of the run): the energy 3.4 % over IPOPT's with Newton steps there, all of
 it after t = 2.5 s.  A step whose bounds fix a variable is therefore solved by IPOPT
-(``end_phase``).
+(``end_phase``; with ``end_phase = "follow"``, the default, that is the end phase's first step
+only: its plan is then applied to the end, receding.py).  Where a Newton-step plan would fix
+sMPPO's end time (its tail at the path's end, ``ScaledTiming.fixes_end``), the loop has it
+converged first (``firm_up(plan, converge=True)``): a Newton step's tail is a prediction, and on
+the reference it fixed the end 1.2 s early, the run then ending elsewhere (E 356.7 against
+IPOPT's 638.2 J; with the check 638.6 J).
 
 When a step fails and the loop falls back on the last plan, it applies only the leading
 intervals of a Newton-step plan that meet the constraints to RTI_FALLBACK_VIOL = 1e-4 (0.1 µm of
