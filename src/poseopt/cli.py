@@ -70,9 +70,6 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
-RECEDING = ("mppo", "smppo", "mppo-3joint")  # the long runs (minutes each on the reference, about equally long)
-
-
 def _default_jobs(todo: list[str]) -> int:
     """compare's default ``--jobs``: one per CPU core, and on a machine of two or more cores at
     least one per receding-horizon run to compute.  Three about equally long runs on two cores end
@@ -80,7 +77,7 @@ def _default_jobs(todo: list[str]) -> int:
     reference, 2 cores: 341 s against 434 s, the same results; each step then takes longer in
     wall time, not in CPU time: the table's "cpu ms")."""
     cores = _cores()
-    return cores if cores < 2 else max(cores, sum(m in RECEDING for m in todo))
+    return cores if cores < 2 else max(cores, sum(METHODS[m].receding for m in todo))
 
 
 OK_STATUS = ("converged", "Solve_Succeeded", "Solved_To_Acceptable_Level", RTI_STATUS)

@@ -26,6 +26,7 @@ class MethodSpec:
     solve: Callable[[Scenario, Robot, np.ndarray], Trajectory]
     solve_offline: Callable[[Scenario, Robot, np.ndarray], Trajectory] | None = None  # --horizon full
     timing: str = "reference"  # "reference": follows the scenario's timing law; "optimised": its own
+    receding: bool = False  # a receding-horizon run (minutes on the reference, where the others take seconds)
 
 
 METHODS: dict[str, MethodSpec] = {
@@ -41,6 +42,7 @@ METHODS: dict[str, MethodSpec] = {
         "mppo", "C: MPPO", "full",
         lambda sc, robot, q0: mppo(robot, sc.drives_for(robot), sc.path, sc.timing, q0, sc.mppo, method="mppo"),
         lambda sc, robot, q0: mppo_offline(robot, sc.drives_for(robot), sc.path, sc.timing, q0, sc.mppo, method="mppo"),
+        receding=True,
     ),
     # The same MPPO without the hexapod: separates what the horizon saves from what the hexapod saves.
     "mppo-3joint": MethodSpec(
@@ -48,11 +50,12 @@ METHODS: dict[str, MethodSpec] = {
         lambda sc, robot, q0: mppo(robot, sc.drives_for(robot), sc.path, sc.timing, q0, sc.mppo, method="mppo-3joint"),
         lambda sc, robot, q0: mppo_offline(robot, sc.drives_for(robot), sc.path, sc.timing, q0, sc.mppo,
                                            method="mppo-3joint"),
+        receding=True,
     ),
     "smppo": MethodSpec(
         "smppo", "D: sMPPO", "full",
         lambda sc, robot, q0: smppo(robot, sc.drives_for(robot), sc.path, q0, sc.smppo, method="smppo"),
-        timing="optimised",
+        timing="optimised", receding=True,
     ),
 }
 

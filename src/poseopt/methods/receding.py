@@ -278,8 +278,11 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
                 result.interrupted = True
                 break
             t0 = step * h
+            following = following and offset + 1 < _feasible(previous, big_n)  # end_phase "follow": its plan, unsolved
             keep = nlp.kept_end(previous.x) if previous is not None else 0  # the same for plan and multipliers
-            plan = _shifted(nlp, previous.x, offset + 1, keep, path_state=True) if previous is not None else None
+            # the warm start (none while following: the task's end time is fixed then, no plan decides anything)
+            plan = _shifted(nlp, previous.x, offset + 1, keep, path_state=True) \
+                if previous is not None and not following else None
             if plan is not None and settings.shift == "extend":
                 plan = task.extend(terms, plan, t0)
             started, started_cpu = time.perf_counter(), time.process_time()
@@ -300,11 +303,10 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
                     if settings.shift == "extend":
                         plan = task.extend(terms, plan, t0)
             p, lbx, ubx = task.step(x, t0, u_prev, plan)
-            if following and offset + 1 < _feasible(previous, big_n):  # end_phase "follow": its plan, unsolved
+            if following:
                 offset += 1
                 result.end_phase_followed += 1
             else:
-                following = False
                 cold: Solution | None = None  # this step's solve from the cold guess, if it made one after a warm start
                 with ctrl_c.abortable():
                     if previous is not None and offset > 0:  # the last step applied a fallback: start cold
