@@ -67,12 +67,22 @@ def test_nlp_derivatives_match_finite_differences(short, rng):
         assert np.isclose(gf.ravel()[i], (f1[0] - f0[0]) / (2 * eps), rtol=1e-5, atol=1e-6)
 
 
-def test_the_solvers_derivative_functions_match_casadis_own(short, rng):
-    """HorizonNLP.derivatives (common subexpressions eliminated, handed to IPOPT) against CasADi's
-    derivatives of the plain f and g, and the Hessian's symmetry of the Lagrangian's curvature:
-    the upper triangle mirrored must equal the full Hessian."""
+@pytest.mark.parametrize("method, formulation, horizon", [
+    ("mppo", "collocated", 3), ("mppo", "paper", 3), ("mppo", "collocated", 1), ("smppo", "collocated", 3)])
+def test_the_solvers_derivative_functions_match_casadis_own(short, rng, method, formulation, horizon):
+    """HorizonNLP.derivatives (one interval's derivatives mapped over the horizon, handed to IPOPT
+    and the real-time iterations) against CasADi's derivatives of the whole horizon's plain f and
+    g, and the Hessian's symmetry of the Lagrangian's curvature: the upper triangle mirrored must
+    equal the full Hessian.  Random x, p and multipliers, so every coupling between intervals (the
+    start state, the last control in the smoothing term, u_prev scaled) and the terminal cost count."""
     robot = short.robot
-    nlp = build_horizon_nlp(robot, short.drives_for(robot), dataclasses.replace(short.mppo, horizon=3))
+    if method == "smppo":
+        settings = dataclasses.replace(short.smppo, **{**SETTINGS, "horizon": horizon})
+        nlp = build_horizon_nlp(robot, short.drives_for(robot), settings, short.path)
+    else:
+        settings = dataclasses.replace(short.mppo, horizon=horizon, formulation=formulation)
+        nlp = build_horizon_nlp(robot, short.drives_for(robot), settings)
+    assert nlp.structure is not None
     lbx, ubx = nlp.bounds(0.0, 1e9)
     x = rng.uniform(np.maximum(lbx, -1.0), np.minimum(ubx, 1.0))
     p = rng.uniform(-1.0, 1.0, nlp.p.numel())
@@ -89,8 +99,13 @@ def test_the_solvers_derivative_functions_match_casadis_own(short, rng):
     assert np.allclose(upper, np.triu(upper))  # the upper triangle only, as IPOPT's interface expects
     hess1 = upper + upper.T - np.diag(np.diag(upper))
     for a, b in ((f1, f0), (grad1, grad0), (g1, g0), (jac1, jac0), (hess1, hess0)):
+        assert a.shape == b.shape
         assert np.allclose(a, b, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(b).max()))
     assert np.abs(hess0).max() > 0.0 and np.allclose(hess0, hess0.T, atol=1e-12 * np.abs(hess0).max())
+    # the couplings are there: the last control of interval 0 meets interval 1's first (smoothing term)
+    if horizon > 1:
+        per, u_last = nlp.per_interval, nlp.d * nlp.nx + (nlp.n_torques - 1) * nlp.nu
+        assert np.abs(hess0[u_last:per, per + nlp.d * nlp.nx:per + nlp.d * nlp.nx + nlp.nu]).max() > 0.0
 
 
 def test_every_step_converged(collocated, paper_form):

@@ -17,6 +17,7 @@ import casadi as ca
 import numpy as np
 
 from poseopt.interrupt import trap
+from poseopt.methods.calls import DenseCall
 from poseopt.model import Robot
 from poseopt.path import RampedFeed, ReferencePath
 from poseopt.progress import progress
@@ -51,21 +52,23 @@ BARRIER_HEIGHT = 10.0  # barrier value at a joint limit, in units of the start p
 
 
 class IKTerms:
-    """The per-sample model terms both IK methods need, in one CasADi call each."""
+    """The per-sample model terms both IK methods need, in one CasADi call each (on NumPy arrays:
+    :class:`~poseopt.methods.calls.DenseCall`; each returns dense arrays of the outputs' shapes)."""
 
     def __init__(self, robot: Robot, range_margin: float = 0.0) -> None:
         q, p = ca.SX.sym("q", robot.n), ca.SX.sym("p", 2)
         g = robot.gravity(q)
         w = ca.dot(g, g)  # gravitational load, eq. (4.13)
-        self.tracking = ca.Function("e_J_M", [q, p], [p - robot.forward_kinematics(q), robot.jacobian(q), robot.mass_matrix(q)])
-        self.load = ca.Function("w", [q], [w, ca.gradient(w, q), ca.hessian(w, q)[0]])
+        self.tracking = DenseCall(ca.Function("e_J_M", [q, p], [p - robot.forward_kinematics(q), robot.jacobian(q),
+                                                                 robot.mass_matrix(q)]))
+        self.load = DenseCall(ca.Function("w", [q], [w, ca.gradient(w, q), ca.hessian(w, q)[0]]))
         # Joint-range barrier: zero inside, a cubic rising to BARRIER_HEIGHT across the outer
         # `range_margin` share of each range, so the nullspace descent pushes joints back from
         # their limits (w/w(q0) is of order 1, so the wall is ten times the whole load).
         zone = max(range_margin, 1e-9) * (robot.upper - robot.lower)
         depth = ca.fmax(0, ca.DM(robot.lower + zone) - q) + ca.fmax(0, q - ca.DM(robot.upper - zone))
         b = BARRIER_HEIGHT * ca.sum1((depth / ca.DM(zone)) ** 3)
-        self.barrier = ca.Function("b", [q], [b, ca.gradient(b, q), ca.hessian(b, q)[0]])
+        self.barrier = DenseCall(ca.Function("b", [q], [b, ca.gradient(b, q), ca.hessian(b, q)[0]]))
 
 
 def weighted_pseudo_inverse(jac: np.ndarray, w_inv: np.ndarray) -> np.ndarray:
@@ -78,7 +81,7 @@ def converge_pose(terms: IKTerms, q: np.ndarray, target: np.ndarray, alpha: floa
               mass_weighted: bool) -> tuple[np.ndarray, int, bool]:
     """Iterate q += alpha J_W^+ e until |e| < tol (eq. 4.4 with W = I, or the first term of 4.15)."""
     for k in range(max_iter + 1):
-        e, jac, mass = (np.asarray(x) for x in terms.tracking(q, target))
+        e, jac, mass = terms.tracking(q, target)
         e = e.ravel()
         if np.linalg.norm(e) < tol:
             return q, k, True
@@ -158,8 +161,8 @@ def nullspace_descent(jac: np.ndarray, mass: np.ndarray, grad_w: np.ndarray) -> 
 
 def _secondary_cost(terms: IKTerms, q: np.ndarray, w_ref: float) -> tuple[np.ndarray, np.ndarray]:
     """Gradient and Hessian of w(q)/w_ref + barrier(q): the load, kept off the joint limits."""
-    _, gw, hw = (np.asarray(x) for x in terms.load(q))
-    _, gb, hb = (np.asarray(x) for x in terms.barrier(q))
+    _, gw, hw = terms.load(q)
+    _, gb, hb = terms.barrier(q)
     return gw.ravel() / w_ref + gb.ravel(), hw / w_ref + hb
 
 
@@ -254,7 +257,7 @@ def energy_ik(robot: Robot, path: ReferencePath, timing: RampedFeed, q0: np.ndar
     terms = IKTerms(robot, settings.range_margin)
     speed_cap = settings.speed_fraction * robot.max_speed  # [m/s] or [rad/s]
     accel_cap = speed_cap / settings.accel_time  # [m/s^2] or [rad/s^2]
-    w_ref = max(float(terms.load(q0)[0]), 1e-12)  # w is used relative to the start pose's load
+    w_ref = max(terms.load(q0)[0].item(), 1e-12)  # w is used relative to the start pose's load
     q = np.empty((len(t), robot.n))
     qk = np.asarray(q0, float).copy()
     v_null = np.zeros(robot.n)
@@ -265,7 +268,7 @@ def energy_ik(robot: Robot, path: ReferencePath, timing: RampedFeed, q0: np.ndar
         for i in progress(range(len(t)), desc=f"{method}: samples", unit="sample"):
             if ctrl_c.requested:
                 break
-            e, jac, mass = (np.asarray(x) for x in terms.tracking(qk, targets[i]))
+            e, jac, mass = terms.tracking(qk, targets[i])
             jac_m = weighted_pseudo_inverse(jac, np.linalg.inv(mass))
             projector = np.eye(robot.n) - jac_m @ jac
             v_target = np.zeros(robot.n)

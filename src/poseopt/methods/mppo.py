@@ -39,6 +39,7 @@ from poseopt.interrupt import trap
 from poseopt.methods.collocation import Collocation
 from poseopt.methods.ik import differentiate
 from poseopt.methods.receding import FixedTiming, HorizonTask, RecedingResult, run_receding
+from poseopt.methods.structure import IntervalStructure, structured_derivatives
 from poseopt.model import DriveModel, Robot
 from poseopt.path import ReferencePath
 from poseopt.scenario import MPPOSettings
@@ -67,6 +68,7 @@ class HorizonNLP:
     n_extra: int = 0  # 1 for sMPPO: the states s, sd after [q, qd], and the control sdd
     extra_scale: tuple[float, ...] = ()  # the extra controls' scale in the NLP's variables
     extra_bounds: tuple[tuple[float, float], ...] = ()  # sMPPO: (0, L) for s, the feed limits for sd
+    structure: IntervalStructure | None = None  # f and g as N copies of one interval's function (derivatives)
 
     # ------------------------------------------------------------------ layout
     @property
@@ -197,14 +199,17 @@ class HorizonNLP:
     def derivatives(self) -> dict[str, ca.Function]:
         """The NLP's first and second derivatives as CasADi functions in the form nlpsol takes them
         (``grad_f``: (x, p) -> (f, grad f); ``jac_g``: (x, p) -> (g, dg/dx); ``hess_lag``:
-        (x, p, lam_f, lam_g) -> the upper triangle of the Hessian of lam_f f + lam_g' g), built from
-        f and g with common subexpressions eliminated (``ca.cse``, and ``cse`` on each function).
+        (x, p, lam_f, lam_g) -> the upper triangle of the Hessian of lam_f f + lam_g' g).
 
-        The same derivatives as nlpsol derives itself, evaluated with fewer operations: the
-        collocation repeats M(q), k(q, qd) and g(q) terms that CasADi's own derivation copies.
-        Measured on the reference horizon: Hessian 10.3 -> 4.4 ms, Jacobian 6.5 -> 2.5 ms a call,
-        and the solver set up in 2.4 s instead of 11.7 s (docs/performance.md).
+        Derived once for one interval and its terminal cost (:attr:`structure`,
+        ``methods/structure.py``) and mapped over the horizon, instead of from the whole
+        horizon's f and g: the same values (``test_the_solvers_derivative_functions_match_casadis_own``),
+        derived and common subexpressions eliminated on 1/N of the expression graph.  Measured on
+        the reference horizon (docs/performance.md): set-up 17.6 s -> 0.5 s (C).
+        Without a structure (an NLP built elsewhere), from the whole f and g with ``ca.cse``.
         """
+        if self.structure is not None:
+            return structured_derivatives(self.structure)
         x, p = self.x, self.p
         f, g = ca.cse(self.f), ca.cse(self.g)
         lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.numel())
@@ -323,16 +328,15 @@ def build_horizon_nlp(robot: Robot, drives: DriveModel, settings: MPPOSettings,
     power = drives.power
     p_of_s = path.casadi if scaled_time else None
 
-    w, g, cost, energy = [], [], ca.SX(0), ca.SX(0)
-    x_start = x0
-    last_u = u_prev
-    for k in range(big_n):
-        xs = [ca.SX.sym(f"X_{k}_{j}", nx) for j in range(1, d + 1)]
-        scaled = [ca.SX.sym(f"U_{k}_{j}", nu) for j in range(n_tau)]  # control / its scale
-        w += xs + scaled
+    def interval(k_refs, after_k, done_k, feed, x_start, xs, scaled, last_u):
+        """One interval's constraints, cost, drive energy and last control: its states ``xs`` and
+        scaled controls ``scaled`` from ``x_start`` (the previous interval's last state) and
+        ``last_u`` (its last control); ``k_refs`` its references (2, d), ``after_k`` / ``done_k``
+        its after-the-end and path-done flags, ``feed`` feed_on."""
         us = [u_max * u for u in scaled]
         nodes = [x_start] + xs
         dyn_q, dyn_qd, dyn_s, servo, forward = [], [], [], [], []
+        cost, energy = ca.SX(0), ca.SX(0)
         for j in range(1, d + 1):
             q_j, qd_j = nodes[j][:n], nodes[j][n:2 * n]
             x_dot = sum(c_mat[r, j] * nodes[r] for r in range(d + 1)) / h  # eq. (5.9), left side
@@ -345,46 +349,117 @@ def build_horizon_nlp(robot: Robot, drives: DriveModel, settings: MPPOSettings,
                 dyn_s.append(ca.vertcat(x_dot[2 * n] - sd_j, (x_dot[2 * n + 1] - u_j[n]) / PATH_ACCEL_SCALE))
                 # s_j >= s_{j-1}: never back; off (1 m of slack) once the path is done, where s = L
                 # follows from sdd = 0 and this would be an active constraint on a fixed value
-                forward.append((s_j - nodes[j - 1][2 * n] + path_done[k]) * SERVO_SCALE)
+                forward.append((s_j - nodes[j - 1][2 * n] + done_k) * SERVO_SCALE)
             if settings.formulation == "collocated" or j == d:
-                target = p_of_s(s_j) if scaled_time else refs[:, k * d + j - 1]  # eq. (6.3) / (5.10)
+                target = p_of_s(s_j) if scaled_time else k_refs[:, j - 1]  # eq. (6.3) / (5.10)
                 servo.append((robot.forward_kinematics(q_j) - target) * SERVO_SCALE)
             p_w, _, p_mech = power(tau_j, qd_j)
             energy += h * b_w[j - 1] * p_w
             # After the task's end only the losses count: there the robot holds at rest between
             # interval boundaries, and with P_w it could still earn by creeping lower within each
             # interval (seen: plans lowering the arm 10 J this way, while steps near the end failed)
-            cost += h * b_w[j - 1] * (p_w - after_end[k] * p_mech)
+            cost += h * b_w[j - 1] * (p_w - after_k * p_mech)
             if scaled_time:  # eq. (6.10), with the feed sd (see SMPPOSettings.feed_weight)
-                cost -= h * b_w[j - 1] * settings.feed_weight * feed_on * sd_j**2
+                cost -= h * b_w[j - 1] * settings.feed_weight * feed * sd_j**2
         for u in us:  # control changes between consecutive control values, against chatter
             cost += settings.torque_smoothing * ca.sumsqr((u - last_u) / u_max)
             last_u = u
-        g += dyn_q + dyn_qd + dyn_s + servo + forward
+        return dyn_q + dyn_qd + dyn_s + servo + forward, cost, energy, last_u
+
+    def terminal_cost(x_end, hold, credit_on, worth):
+        """c(x_N): the rest of the task as seen from the horizon's end state ``x_end``."""
+        q_end, qd_end = x_end[:n], x_end[n:2 * n]
+        terminal = ca.SX(0)
+        if settings.terminal_cost in ("energy", "stored"):
+            # Mechanical energy stored at the horizon's end can be fed back later (regeneration), so
+            # it is credited -- but only while the task goes on: what is still stored when the task
+            # ends is never recovered, so the last horizons see the true integral of P_w.
+            terminal -= credit_on * (robot.kinetic_energy(q_end, qd_end) + robot.potential_energy(q_end))
+        if settings.terminal_cost == "energy":
+            g_end = gravity(q_end)
+            holding = ca.sum1(ca.DM(drives.ka) / ca.DM(drives.gear) ** 2 * g_end**2)  # P_loss at rest, tau = -g
+            terminal += hold * holding
+        if scaled_time:  # what the path left after the horizon is worth: progress is rewarded
+            terminal += worth * (path.length - x_end[2 * n])
+        return terminal
+
+    w, g, cost, energy = [], [], ca.SX(0), ca.SX(0)
+    x_start = x0
+    last_u = u_prev
+    for k in range(big_n):
+        xs = [ca.SX.sym(f"X_{k}_{j}", nx) for j in range(1, d + 1)]
+        scaled = [ca.SX.sym(f"U_{k}_{j}", nu) for j in range(n_tau)]  # control / its scale
+        w += xs + scaled
+        k_refs = None if scaled_time else refs[:, k * d:(k + 1) * d]
+        g_k, cost_k, energy_k, last_u = interval(k_refs, after_end[k], path_done[k] if scaled_time else 0,
+                                                 feed_on, x_start, xs, scaled, last_u)
+        g += g_k
+        cost += cost_k
+        energy += energy_k
         x_start = xs[-1]
-    q_end, qd_end = x_start[:n], x_start[n:2 * n]
-    terminal = ca.SX(0)
-    if settings.terminal_cost in ("energy", "stored"):
-        # Mechanical energy stored at the horizon's end can be fed back later (regeneration), so
-        # it is credited -- but only while the task goes on: what is still stored when the task
-        # ends is never recovered, so the last horizons see the true integral of P_w.
-        terminal -= credit * (robot.kinetic_energy(q_end, qd_end) + robot.potential_energy(q_end))
-    if settings.terminal_cost == "energy":
-        g_end = gravity(q_end)
-        holding = ca.sum1(ca.DM(drives.ka) / ca.DM(drives.gear) ** 2 * g_end**2)  # P_loss at rest, tau = -g
-        terminal += remaining * holding
-    if scaled_time:  # what the path left after the horizon is worth: progress is rewarded
-        terminal += progress * (path.length - x_start[2 * n])
-    cost += terminal
+    cost += terminal_cost(x_start, remaining, credit, progress)
     x_all = ca.vertcat(*w)
     p_all = ca.vertcat(x0, ca.vec(refs), remaining, credit, u_prev, after_end, path_done, progress, feed_on)
+    structure = _interval_structure(interval, terminal_cost, big_n, d, nx, nu, n_tau, n_extra, scaled_time,
+                                    x_all.numel(), p_all.numel(), u_max)
     return HorizonNLP(
         robot=robot, drives=drives, settings=settings, colloc=colloc,
         x=x_all, p=p_all, f=cost * COST_SCALE, g=ca.vertcat(*g),
         energy=ca.Function("horizon_energy", [x_all, p_all], [energy]),
+        structure=structure,
         n_torques=n_tau, n_extra=n_extra, extra_scale=extra_scale,
         extra_bounds=((0.0, path.length), (settings.feed_min, settings.feed_max)) if scaled_time else (),
     )
+
+
+def _interval_structure(interval, terminal_cost, big_n: int, d: int, nx: int, nu: int, n_tau: int, n_extra: int,
+                        scaled_time: bool, n_w: int, n_p: int, u_max: ca.DM) -> IntervalStructure:
+    """The horizon NLP as N copies of one interval's function and a terminal cost (see
+    :class:`~poseopt.methods.structure.IntervalStructure`): the same expressions as the loop in
+    :func:`build_horizon_nlp` builds for the whole horizon, on one interval's symbols, and where
+    each interval finds its inputs in [x; p] (the layouts of ``w`` and ``p_all`` there)."""
+    per = d * nx + n_tau * nu
+    x_start, u_last, w_k = ca.SX.sym("x_start", nx), ca.SX.sym("u_last", nu), ca.SX.sym("w_k", per)
+    xs = [w_k[j * nx:(j + 1) * nx] for j in range(d)]
+    scaled = [w_k[d * nx + j * nu:d * nx + (j + 1) * nu] for j in range(n_tau)]
+    k_refs = None if scaled_time else ca.SX.sym("refs_k", 2, d)
+    after_k, done_k, feed = ca.SX.sym("after_k"), ca.SX.sym("done_k", n_extra), ca.SX.sym("feed_on", n_extra)
+    # (u_last: the last control scaled, as the previous interval's variables are; p's u_prev is divided by u_max)
+    g_k, cost_k, _, _ = interval(k_refs, after_k, done_k if scaled_time else 0, feed, x_start, xs, scaled,
+                                 u_max * u_last)
+    z = ca.vertcat(x_start, u_last, w_k)  # (ascending in x: the previous interval's last state, then its last control)
+    q = ca.vertcat(ca.SX(0, 1) if k_refs is None else ca.vec(k_refs), after_k, done_k, feed)
+    x_end, hold, credit_on, worth = ca.SX.sym("x_end", nx), ca.SX.sym("hold"), ca.SX.sym("credit"), ca.SX.sym("worth", n_extra)
+    # offsets in p_all = [x0, vec(refs), remaining, credit, u_prev, after_end, path_done, progress, feed_on]
+    n_refs = 0 if scaled_time else 2 * big_n * d
+    o_rem = nx + n_refs
+    o_uprev = o_rem + 2
+    o_after = o_uprev + nu
+    o_done = o_after + big_n
+    o_prog = o_done + n_extra * big_n
+    o_feed = o_prog + n_extra
+    assert o_feed + n_extra == n_p
+    k = np.arange(big_n)[:, None]
+    z_index = np.hstack([
+        np.where(k == 0, n_w + np.arange(nx), (k - 1) * per + (d - 1) * nx + np.arange(nx)),  # x0 for k = 0
+        np.where(k == 0, n_w + o_uprev + np.arange(nu), (k - 1) * per + d * nx + (n_tau - 1) * nu + np.arange(nu)),
+        k * per + np.arange(per),
+    ])
+    q_index = np.hstack([
+        np.zeros((big_n, 0), int) if scaled_time else nx + 2 * d * k + np.arange(2 * d),
+        o_after + k,
+        o_done + k if scaled_time else np.zeros((big_n, 0), int),
+        np.full((big_n, n_extra), o_feed),
+    ])
+    return IntervalStructure(
+        interval=ca.Function("interval", [z, q], [cost_k * COST_SCALE, ca.vertcat(*g_k)]),
+        terminal=ca.Function("terminal", [x_end, ca.vertcat(hold, credit_on, worth)],
+                             [terminal_cost(x_end, hold, credit_on, worth) * COST_SCALE]),
+        z_index=z_index.astype(np.int64), q_index=q_index.astype(np.int64),
+        end_index=((big_n - 1) * per + (d - 1) * nx + np.arange(nx)).astype(np.int64),
+        terminal_q_index=np.r_[o_rem, o_rem + 1, o_prog + np.arange(n_extra)].astype(np.int64),
+        p_scale=np.concatenate([np.ones(o_uprev), 1.0 / np.asarray(u_max).ravel(), np.ones(n_p - o_uprev - nu)]),
+        n_x=n_w, n_p=n_p)
 
 
 # ---------------------------------------------------------------------- the solver

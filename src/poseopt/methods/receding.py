@@ -143,7 +143,7 @@ def _bounded_pose(terms: IKTerms, robot, q: np.ndarray, target: np.ndarray, iter
     and off the path: the hexapod often works at its travel limit)."""
     q = np.clip(q, robot.lower, robot.upper)
     for _ in range(iterations):
-        e, jac, _ = (np.asarray(v) for v in terms.tracking(q, target))
+        e, jac, _ = terms.tracking(q, target)
         e = e.ravel()
         if np.linalg.norm(e) < 1e-10:
             break

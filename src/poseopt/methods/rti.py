@@ -75,6 +75,7 @@ import numpy as np
 import qdldl
 import scipy.sparse as sp
 
+from poseopt.methods.calls import BufferedCall
 from poseopt.methods.mppo import HorizonNLP, IpoptSolver, Solution
 
 RTI_MU = 1e-6  # the barrier parameter of every Newton step (IPOPT's warm_mu_init on warm starts)
@@ -105,7 +106,7 @@ class RealTimeIteration:
         if np.any(~self.equality & ~self.lower):
             raise NotImplementedError("real-time iterations handle equalities and g >= lbg rows only")
         terms, g_fun = self._functions(nlp)
-        self._terms, self._g = _Evaluation(terms), _Evaluation(g_fun)
+        self._terms, self._g = BufferedCall(terms), BufferedCall(g_fun)
         self._pattern, self._at = self._kkt_pattern()
         self._factor: qdldl.Solver | None = None
         self.firmed = 0  # Newton-step plans converged by IPOPT when the loop had to fall back on them (firm_up)
@@ -320,27 +321,6 @@ class RealTimeIteration:
             if until_near and self._near(violation):
                 break
         return w, lam, z_l, z_u, iterations, violation
-
-
-class _Evaluation:
-    """A CasADi function called on NumPy arrays through its buffers (no conversion to DM and
-    back: for the Jacobian's and Hessian's 10^5 nonzeros that took ~3 ms a Newton step)."""
-
-    def __init__(self, fun: ca.Function) -> None:
-        self._buffer, self._call = fun.buffer()
-        self._args = [np.zeros(fun.nnz_in(i)) for i in range(fun.n_in())]
-        self._res = [np.zeros(fun.nnz_out(i)) for i in range(fun.n_out())]
-        for i, a in enumerate(self._args):
-            self._buffer.set_arg(i, memoryview(a))
-        for i, r in enumerate(self._res):
-            self._buffer.set_res(i, memoryview(r))
-
-    def __call__(self, *args: np.ndarray | float) -> list[np.ndarray]:
-        """The outputs' nonzeros, as copies (the buffers are overwritten by the next call)."""
-        for a, v in zip(self._args, args):
-            a[:] = v
-        self._call()
-        return [r.copy() for r in self._res]
 
 
 def _coordinates(sparsity: ca.Sparsity) -> tuple[np.ndarray, np.ndarray]:
