@@ -43,6 +43,11 @@ CONFIGS: dict[str, dict] = {
     "bound-push1e-6": {"warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6},
     "no-mumps-scaling": {"mumps_permuting_scaling": 0, "mumps_scaling": 0},
     "limited-memory": {"hessian_approximation": "limited-memory"},
+    "mumps-amd": {"mumps_pivot_order": 0},  # MUMPS's fill-reducing ordering (default 7: automatic choice)
+    "mumps-amf": {"mumps_pivot_order": 2},
+    "mumps-pord": {"mumps_pivot_order": 4},
+    "mumps-metis": {"mumps_pivot_order": 5},
+    "mumps-qamd": {"mumps_pivot_order": 6},
     "casadi-derivatives": {"own_derivatives": False},  # CasADi derives f's and g's derivatives itself (no CSE)
     "rti-1": {"solver": "rti", "rti_max_iter": 1},  # real-time iterations: at most 1 Newton step a warm step
     "rti-2": {"solver": "rti", "rti_max_iter": 2},  # (the setting's default)

@@ -99,6 +99,15 @@ def test_validate_reference(capsys):
     assert "3-joint and 5-joint" in capsys.readouterr().out
 
 
+def test_python_dash_m_is_the_command():
+    """``python -m poseopt`` runs the same entry point: the reference scenario validates, exit code 0,
+    and a bad scenario name fails with exit code 2 and a one-line error."""
+    ok = subprocess.run([sys.executable, "-m", "poseopt", "validate", "paper"], capture_output=True, text=True)
+    assert ok.returncode == 0 and "ok" in ok.stdout
+    bad = subprocess.run([sys.executable, "-m", "poseopt", "validate", "no-such-scenario"], capture_output=True, text=True)
+    assert bad.returncode == 2 and bad.stderr.startswith("poseopt: error:") and len(bad.stderr.strip().splitlines()) == 1
+
+
 def test_paper_formulation_warns_that_it_never_comes_to_rest(short_scenario, tmp_path, capsys):
     """The flaw of eq. 5.8-5.14 is reported, not hidden: a warning line and the summary say so."""
     f = tmp_path / "paper_form.toml"

@@ -533,6 +533,9 @@ class IpoptSolver:
             # bounds are built here, consistent by construction
             self._solvers[key] = ca.nlpsol("mppo_horizon", "ipopt", problem,
                                            {"ipopt": opts, "print_time": False, "inputs_check": False,
+                                            # the parameters' multipliers are never used: not computed
+                                            # (CasADi's default does, ~4 ms a solve on the reference)
+                                            "calc_lam_p": False,
                                             **(self.nlp.derivatives if self.own_derivatives else {})})
         return self._solvers[key]
 

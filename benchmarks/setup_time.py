@@ -1,0 +1,71 @@
+"""Set-up time of the horizon NLP's derivatives: derived on one interval and mapped over the
+horizon (``HorizonNLP.structure``, the default) against derived from the whole horizon's f and g
+(``structure=None``, as before), and what one call of each costs afterwards.
+
+usage: python benchmarks/setup_time.py [--calls K] [--flat]
+
+For C (5 and 3 joints) and D on the reference scenario (N_h = 65, n_c = 4): the seconds to build
+``HorizonNLP.derivatives``, the median of K calls (default 30) of ``grad_f``, ``jac_g`` and
+``hess_lag`` at one random point (through CasADi's buffers, as IPOPT and the real-time iterations
+call them), and with ``--flat`` the same for the whole-horizon derivatives and the largest
+difference between the two (they are the same functions: test_mppo.py checks them against
+CasADi's own).  Wall times on a shared machine: compare rows of one run.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+
+import numpy as np
+
+import poseopt
+from poseopt.methods.calls import BufferedCall
+from poseopt.methods.mppo import build_horizon_nlp
+
+
+def measure(nlp, calls: int, rng: np.random.Generator) -> tuple[float, dict[str, float], dict[str, list]]:
+    started = time.perf_counter()
+    fns = nlp.derivatives
+    setup = time.perf_counter() - started
+    lbx, ubx = nlp.bounds(0.0, 1e9)
+    x = rng.uniform(np.maximum(lbx, -1.0), np.minimum(ubx, 1.0))
+    p, lam = rng.uniform(-1.0, 1.0, nlp.p.numel()), rng.uniform(-1.0, 1.0, nlp.g.numel())
+    times, values = {}, {}
+    for name, args in (("grad_f", (x, p)), ("jac_g", (x, p)), ("hess_lag", (x, p, 1.0, lam))):
+        call = BufferedCall(fns[name])
+        seconds = []
+        for _ in range(calls):
+            t = time.perf_counter()
+            values[name] = call(*args)
+            seconds.append(time.perf_counter() - t)
+        times[name] = 1e3 * float(np.median(seconds))
+    return setup, times, values
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--calls", type=int, default=30)
+    parser.add_argument("--flat", action="store_true", help="also the whole-horizon derivatives (slow: 15-25 s each)")
+    args = parser.parse_args()
+    sc = poseopt.load_scenario("paper")
+    three = sc.reduced_robot
+    cases = [("C", lambda: build_horizon_nlp(sc.robot, sc.drives, sc.mppo)),
+             ("C 3-joint", lambda: build_horizon_nlp(three, sc.drives_for(three), sc.mppo)),
+             ("D", lambda: build_horizon_nlp(sc.robot, sc.drives, sc.smppo, sc.path))]
+    print(f"{'method':10s} {'derivatives':12s} {'set-up':>8s} {'grad_f':>9s} {'jac_g':>9s} {'hess_lag':>9s}  difference")
+    for label, build in cases:
+        nlp = build()
+        setup, times, values = measure(nlp, args.calls, np.random.default_rng(0))
+        print(f"{label:10s} {'interval':12s} {setup:7.2f}s " + " ".join(f"{times[k]:7.2f}ms" for k in times), flush=True)
+        if args.flat:
+            flat = dataclasses.replace(nlp, structure=None)
+            setup_f, times_f, values_f = measure(flat, args.calls, np.random.default_rng(0))
+            diff = max(float(np.max(np.abs(a - b)) / max(1.0, np.max(np.abs(b))))
+                       for k in values for a, b in zip(values[k], values_f[k]))
+            print(f"{label:10s} {'whole':12s} {setup_f:7.2f}s " + " ".join(f"{times_f[k]:7.2f}ms" for k in times_f)
+                  + f"  {diff:.1e} (relative)", flush=True)
+
+
+if __name__ == "__main__":
+    main()
