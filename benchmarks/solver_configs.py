@@ -1,4 +1,4 @@
-"""Receding-horizon step time of MPPO (C) and sMPPO (D) with different IPOPT configurations.
+"""Receding-horizon step time of MPPO (C) and sMPPO (D) with different solver configurations.
 
 usage: python benchmarks/solver_configs.py [--steps K] [--method mppo|smppo|both] [config ...]
        python benchmarks/solver_configs.py --overhead [--method ...]
@@ -7,7 +7,9 @@ Runs the first K steps (default 120, i.e. 3 s of the reference task: the start, 
 first metres of the path) of the reference scenario with the spec's horizon (N_h = 65, n_c = 4),
 once per configuration, all in the same process one after the other, and prints the median and
 p95 step time, the energy of the applied steps, and both as ratios to the first configuration
-(the default).  Wall times on a shared 2-core machine: compare ratios within one run.
+(`ipopt`, plain IPOPT converged at every step, unless others are named first; `default` is the
+settings' defaults: real-time iterations).  Wall times on a shared 2-core machine: compare
+ratios within one run.
 """
 from __future__ import annotations
 
@@ -26,38 +28,44 @@ from poseopt.methods.rti import RealTimeIteration
 from poseopt.methods.smppo import ScaledTiming
 
 CONFIGS: dict[str, dict] = {
-    "default": {},  # shift "insert"; warm starts: IPOPT's monotone barrier from mu 1e-6; tol 1e-5; perturb_always_cd
-    "adaptive-mu": {"warm_mu_strategy": "adaptive"},  # IPOPT's adaptive barrier update on warm starts
-    "plain": {"warm_mu_strategy": "adaptive", "kkt_regularization": "as-needed", "tol": 1e-6,
+    "ipopt": {"solver": "ipopt"},  # every warm step converged by IPOPT: shift "insert"; IPOPT's monotone barrier
+    # from mu 1e-6 on warm starts; tol 1e-5; perturb_always_cd (the default before this version; the
+    # configurations below that set "solver": "ipopt" are variations of it)
+    "default": {},  # the settings' defaults: real-time iterations, at most 5 Newton steps, rti_dual_tol 1e-4
+    "adaptive-mu": {"solver": "ipopt", "warm_mu_strategy": "adaptive"},  # IPOPT's adaptive barrier update on warm starts
+    "plain": {"solver": "ipopt", "warm_mu_strategy": "adaptive", "kkt_regularization": "as-needed", "tol": 1e-6,
               "shift": "repeat"},  # as before the speed work
-    "adaptive-tol1e-6": {"warm_mu_strategy": "adaptive", "tol": 1e-6},  # with the KKT regularisation
-    "tol1e-6": {"tol": 1e-6},
-    "tol1e-4": {"tol": 1e-4},
-    "mu1e-4": {"warm_mu_init": 1e-4},
-    "mu1e-7": {"warm_mu_init": 1e-7},
-    "acceptable": {"acceptable_tol": 1e-4, "acceptable_iter": 3},
-    "adaptive-probing": {"warm_mu_strategy": "adaptive", "mu_oracle": "probing"},
-    "repeat-shift": {"shift": "repeat"},  # the warm start's new interval a copy of the last (before this version)
-    "insert-shift": {"shift": "insert"},  # a copy inserted before the horizon's last two intervals (the default)
-    "extend-shift": {"shift": "extend"},  # a scenario setting, not an IPOPT option
-    "bound-push1e-6": {"warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6},
-    "no-mumps-scaling": {"mumps_permuting_scaling": 0, "mumps_scaling": 0},
-    "limited-memory": {"hessian_approximation": "limited-memory"},
-    "mumps-amd": {"mumps_pivot_order": 0},  # MUMPS's fill-reducing ordering (default 7: automatic choice)
-    "mumps-amf": {"mumps_pivot_order": 2},
-    "mumps-pord": {"mumps_pivot_order": 4},
-    "mumps-metis": {"mumps_pivot_order": 5},
-    "mumps-qamd": {"mumps_pivot_order": 6},
-    "casadi-derivatives": {"own_derivatives": False},  # CasADi derives f's and g's derivatives itself (no CSE)
-    "rti-1": {"solver": "rti", "rti_max_iter": 1},  # real-time iterations: at most 1 Newton step a warm step
-    "rti-2": {"solver": "rti", "rti_max_iter": 2},  # (the setting's default)
-    "rti-3": {"solver": "rti", "rti_max_iter": 3},
-    "rti-5": {"solver": "rti", "rti_max_iter": 5},
+    "adaptive-tol1e-6": {"solver": "ipopt", "warm_mu_strategy": "adaptive", "tol": 1e-6},  # with the KKT regularisation
+    "tol1e-6": {"solver": "ipopt", "tol": 1e-6},
+    "tol1e-4": {"solver": "ipopt", "tol": 1e-4},
+    "mu1e-4": {"solver": "ipopt", "warm_mu_init": 1e-4},
+    "mu1e-7": {"solver": "ipopt", "warm_mu_init": 1e-7},
+    "acceptable": {"solver": "ipopt", "acceptable_tol": 1e-4, "acceptable_iter": 3},
+    "adaptive-probing": {"solver": "ipopt", "warm_mu_strategy": "adaptive", "mu_oracle": "probing"},
+    "repeat-shift": {"solver": "ipopt", "shift": "repeat"},  # the warm start's new interval a copy of the last (before this version)
+    "insert-shift": {"solver": "ipopt", "shift": "insert"},  # a copy inserted before the horizon's last two intervals (the default)
+    "extend-shift": {"solver": "ipopt", "shift": "extend"},  # a scenario setting, not an IPOPT option
+    "bound-push1e-6": {"solver": "ipopt", "warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6},
+    "no-mumps-scaling": {"solver": "ipopt", "mumps_permuting_scaling": 0, "mumps_scaling": 0},
+    "limited-memory": {"solver": "ipopt", "hessian_approximation": "limited-memory"},
+    "mumps-amd": {"solver": "ipopt", "mumps_pivot_order": 0},  # MUMPS's fill-reducing ordering (default 7: automatic choice)
+    "mumps-amf": {"solver": "ipopt", "mumps_pivot_order": 2},
+    "mumps-pord": {"solver": "ipopt", "mumps_pivot_order": 4},
+    "mumps-metis": {"solver": "ipopt", "mumps_pivot_order": 5},
+    "mumps-qamd": {"solver": "ipopt", "mumps_pivot_order": 6},
+    "casadi-derivatives": {"solver": "ipopt", "own_derivatives": False},  # CasADi derives f's and g's derivatives itself (no CSE)
+    "rti-1": {"solver": "rti", "rti_max_iter": 1, "rti_dual_tol": 0.0},  # real-time iterations: at most 1
+    # Newton step a warm step, applied once the constraints are met (the stationarity not checked)
+    "rti-2": {"solver": "rti", "rti_max_iter": 2, "rti_dual_tol": 0.0},  # (the last version's default rti)
+    "rti-3": {"solver": "rti", "rti_max_iter": 3, "rti_dual_tol": 0.0},
+    "rti-5": {"solver": "rti", "rti_max_iter": 5, "rti_dual_tol": 0.0},
+    "rti-dual1e-4": {"solver": "rti", "rti_max_iter": 5, "rti_dual_tol": 1e-4},  # applied once stationary too (the default)
+    "rti-dual1e-5": {"solver": "rti", "rti_max_iter": 5, "rti_dual_tol": 1e-5},
 }
 
 
 SETTINGS = ("shift", "warm_mu_strategy", "warm_mu_init", "kkt_regularization", "tol", "constr_viol_tol",
-            "solver", "rti_max_iter")  # keys of a configuration that are MPPO settings, not IPOPT options
+            "solver", "rti_max_iter", "rti_dual_tol")  # keys of a configuration that are MPPO settings, not IPOPT options
 
 
 def setup(method: str, options: dict):

@@ -13,6 +13,7 @@ from poseopt.feasibility import start_pose
 from poseopt.methods.collocation import Collocation
 from poseopt.methods.mppo import COST_SCALE, IpoptSolver, build_horizon_nlp
 from poseopt.methods.receding import FixedTiming, holding_torques, run_receding
+from poseopt.methods.rti import RTI_STATUS
 
 SETTINGS = {"horizon": 8, "h": 0.05, "degree": 3}
 
@@ -111,7 +112,7 @@ def test_the_solvers_derivative_functions_match_casadis_own(short, rng, method, 
 def test_every_step_converged(collocated, paper_form):
     for r in (collocated, paper_form):
         info = r.trajectory.info
-        assert set(info["solver_status"]) <= {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
+        assert set(info["solver_status"]) <= {"Solve_Succeeded", "Solved_To_Acceptable_Level", RTI_STATUS}
         assert info["fallback_steps"] == []
 
 

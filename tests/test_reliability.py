@@ -68,9 +68,13 @@ def _sigint_once(args: list[str], steps: dict[str, int], timeout: float) -> tupl
     return code, b"".join(seen).decode(errors="replace")
 
 
-def test_ctrl_c_during_mppo_keeps_the_applied_steps(short_scenario, tmp_path, monkeypatch, capsys):
-    """SIGINT during the 5th solve: the solve is aborted, steps 0-3 are written, exit 130."""
-    real, calls = mppo_module.IpoptSolver.solve, []
+@pytest.mark.parametrize("solver", ["rti", "ipopt"])
+def test_ctrl_c_during_mppo_keeps_the_applied_steps(short_scenario, tmp_path, monkeypatch, capsys, solver):
+    """SIGINT during the 5th step's solve (real-time iterations, the default, or IPOPT's): the
+    solve is aborted, steps 0-3 are written, exit 130."""
+    from poseopt.methods.rti import RealTimeIteration
+    cls = RealTimeIteration if solver == "rti" else mppo_module.IpoptSolver
+    real, calls = cls.solve, []
 
     def solve(self, *args, **kwargs):
         calls.append(1)
@@ -78,9 +82,10 @@ def test_ctrl_c_during_mppo_keeps_the_applied_steps(short_scenario, tmp_path, mo
             os.kill(os.getpid(), signal.SIGINT)  # the real signal, through the handler
         return real(self, *args, **kwargs)
 
-    monkeypatch.setattr(mppo_module.IpoptSolver, "solve", solve)
+    monkeypatch.setattr(cls, "solve", solve)
+    scenario = _derived(tmp_path, short_scenario, f'[methods.mppo]\nsolver = "{solver}"\n')
     out = tmp_path / "c"
-    assert main(["run", str(short_scenario), "--method", "mppo", "--out", str(out)]) == 130
+    assert main(["run", str(scenario), "--method", "mppo", "--out", str(out)]) == 130
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("poseopt: interrupted: mppo: wrote what was done")
     s = _summary(out)
@@ -122,8 +127,8 @@ def test_sigint_to_a_running_process(short_scenario, tmp_path):
 
 # ----------------------------------------------------------------------------- solver faults
 def test_iteration_limit_of_one_is_recovered_by_the_cold_retry(short_scenario, tmp_path):
-    """Every warm solve stops after 1 iteration; every cold retry converges: the run recovers."""
-    f = _derived(tmp_path, short_scenario, "[methods.mppo]\nmax_iter = 1\n")
+    """Every warm IPOPT solve stops after 1 iteration; every cold retry converges: the run recovers."""
+    f = _derived(tmp_path, short_scenario, '[methods.mppo]\nsolver = "ipopt"\nmax_iter = 1\n')
     result = poseopt.run(poseopt.load_scenario(f), "mppo")
     s = result.summary()
     solved = s["steps"] - s["end_phase_followed_steps"]  # (the end phase's plan is followed unsolved)

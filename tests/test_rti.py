@@ -13,7 +13,8 @@ from poseopt.feasibility import start_pose
 from poseopt.methods.ik import IKTerms
 from poseopt.methods.mppo import IpoptSolver, build_horizon_nlp
 from poseopt.methods.receding import FixedTiming, run_receding
-from poseopt.methods.rti import RTI_MU, RTI_STATUS, RealTimeIteration
+import poseopt.methods.rti as rti_module
+from poseopt.methods.rti import DUAL_REG, PRIMAL_REG, RTI_DUAL_TAIL, RTI_MU, RTI_STATUS, RealTimeIteration
 from poseopt.methods.smppo import ScaledTiming
 
 from conftest import SHORT_PATH
@@ -113,6 +114,73 @@ def test_newton_steps_converge_superlinearly_to_ipopts_optimum(fixed_timing):
     assert first[: nlp.constraints_per_interval].max() < nlp.settings.constr_viol_tol
 
 
+@pytest.mark.parametrize("refine", [0, 6])
+def test_a_refined_newton_step_solves_the_unregularised_kkt_system(fixed_timing, rng, refine, monkeypatch):
+    """The step is solved with the factors of the regularised matrix (1e-8 on both diagonals,
+    which QDLDL's pivot-free LDL' needs) and refined against the matrix without it: refined, it
+    is the exact Newton step (residual ~1e-12 of the right-hand side); unrefined it is not
+    (which made the iterates converge linearly, at a rate of ~0.1, docs/performance.md)."""
+    monkeypatch.setattr(rti_module, "RTI_REFINE", refine)
+    nlp, task, x0 = fixed_timing
+    p, lbx, ubx, plan, lam_x, lam_g = _warm_step(nlp, task, x0)
+    rti = RealTimeIteration(nlp)
+    n, m = nlp.x.numel(), nlp.g.numel()
+    _, _, jac, hess = rti._terms(plan, p, lam_g)
+    sigma = rng.uniform(1e-6, 1e-2, n)
+    rhs = rng.uniform(-1.0, 1.0, n + m)
+    step = rti._step(hess, jac, sigma + PRIMAL_REG, np.full(m, DUAL_REG), None, rhs)
+    upper = rti.kkt(hess, jac, sigma, np.zeros(m))
+    exact = upper + sp_triu_transposed(upper)
+    residual = np.abs(exact @ step - rhs).max() / np.abs(rhs).max()
+    if refine:
+        assert residual < 1e-9
+    else:
+        assert residual > 1e-8  # (what the refinement is for: the test can tell the two apart)
+
+
+def sp_triu_transposed(upper):
+    """The strictly lower triangle of a symmetric matrix stored as its upper triangle."""
+    import scipy.sparse as sp
+    return sp.triu(upper, k=1).T
+
+
+def test_bound_multipliers_take_their_barrier_value_where_the_full_step_is_blocked():
+    """A bound multiplier whose Newton step would take it below (1 - tau) of its value (a bound
+    that was active and no longer is) is set to mu / its new slack; the others take their full
+    step; unbounded variables have none."""
+    z = np.array([2.0, 1e-3, 5.0, 0.0])
+    dz = np.array([-1.0, -0.5, -4.99, 0.3])
+    slack = np.array([1e-3, 2.0, 1e-2, 1.0])
+    mask = np.array([True, True, True, False])
+    out = rti_module._bound_multipliers(z, dz, slack, mask, 1e-6)
+    assert out[0] == 1.0  # full step: 2 - 1 stays above 0.005 * 2
+    assert out[1] == pytest.approx(1e-6 / 2.0)  # blocked: 1e-3 - 0.5 < 0
+    assert out[2] == pytest.approx(1e-6 / 1e-2)  # blocked: 5 - 4.99 = 0.01 < (1 - 0.995) * 5
+    assert out[3] == 0.0 and np.all(out[:3] > 0.0)
+
+
+def test_an_applied_newton_step_is_stationary_to_the_dual_tolerance(short):
+    """With ``rti_dual_tol``, a warm step is applied as Newton steps only once the Lagrangian's
+    gradient grad f + J' lam - z_l + z_u is within the tolerance on all but the horizon's last
+    RTI_DUAL_TAIL intervals (the part the constraints' check leaves out too), not only once the
+    constraints are met: what keeps C's runs on IPOPT's (docs/performance.md)."""
+    tol = 1e-5
+    settings = dataclasses.replace(short.mppo, solver="rti", rti_max_iter=8, rti_dual_tol=tol)
+    nlp = build_horizon_nlp(short.robot, short.drives, settings)
+    task = FixedTiming(nlp, short.path, short.timing)
+    x0 = np.concatenate([start_pose(short, short.robot), np.zeros(nlp.n)])
+    p, lbx, ubx, plan, lam_x, lam_g = _warm_step(nlp, task, x0)
+    rti = RealTimeIteration(nlp)
+    sol = rti.solve(plan, p, lbx, ubx, lam_x, lam_g)
+    assert sol.status == RTI_STATUS and sol.iterations >= 1
+    grad_l = rti._terms(sol.x, p, sol.lam_g)[0]
+    head = nlp.x.numel() - RTI_DUAL_TAIL * nlp.per_interval
+    assert np.abs((grad_l + sol.lam_x)[:head]).max() <= tol  # (lam_x = z_u - z_l)
+    plain = RealTimeIteration(build_horizon_nlp(short.robot, short.drives, dataclasses.replace(settings, rti_dual_tol=0.0)))
+    first = plain.solve(plan, p, lbx, ubx, lam_x, lam_g)  # the constraints alone: fewer Newton steps
+    assert first.status == RTI_STATUS and first.iterations <= sol.iterations
+
+
 def test_the_time_scaled_steps_keep_the_path_parameter_going_forward(short, scaled_timing):
     """sMPPO (its one-sided rows s_j - s_{j-1} >= 0 get slacks in the Newton system): a run of
     real-time iterations moves s forward at every collocation point and keeps the feed in bounds.
@@ -139,7 +207,7 @@ def runs(short):
     (which takes away the end phase's two-way choice between ending high and ending low, where two
     near-equal plans can end a run in either: docs/method-c.md)."""
     stored = dataclasses.replace(short.mppo, end_credit="stored")
-    return (poseopt.run(dataclasses.replace(short, mppo=stored), "mppo"),
+    return (poseopt.run(dataclasses.replace(short, mppo=dataclasses.replace(stored, solver="ipopt")), "mppo"),
             poseopt.run(dataclasses.replace(short, mppo=dataclasses.replace(stored, solver="rti")), "mppo"))
 
 
@@ -149,6 +217,7 @@ def test_a_run_of_real_time_iterations_holds_the_path_and_matches_ipopts_energy(
     energy within 1 % of the run with IPOPT converged at every step."""
     ipopt, rti = (r.trajectory for r in runs)
     info = rti.info
+    assert ipopt.info["solver"] == "ipopt"
     assert info["solver"] == "rti" and info["status"] == "ok" and info["at_rest"]
     # Newton steps but for the cold start and the end phase's first step (IPOPT's; its plan is then
     # followed, unsolved), and where they fell back
@@ -215,8 +284,9 @@ def test_a_plan_to_fall_back_on_is_firmed_up_to_a_feasible_one_holding_its_appli
     the bounds kept; an IPOPT plan, or any but the last applied plan, is left as it is."""
     nlp, task, x0 = fixed_timing
     p, lbx, ubx, plan, lam_x, lam_g = _warm_step(nlp, task, x0)
-    rti = RealTimeIteration(nlp)
-    rti.max_iter = 1  # (one Newton step: its plan's last intervals are still off)
+    # (one Newton step, applied once the constraints are met: its plan's last intervals are still off)
+    rti = RealTimeIteration(dataclasses.replace(nlp, settings=dataclasses.replace(nlp.settings, rti_dual_tol=0.0)))
+    rti.max_iter = 1
     sol = rti.solve(plan, p, lbx, ubx, lam_x, lam_g)
     assert sol.status == RTI_STATUS and sol.feasible_intervals < nlp.N
     firm = rti.firm_up(sol)

@@ -89,6 +89,8 @@ BAD = {
                          ["methods.mppo.warm_mu_strategy", "'monotone'"]),
     "mppo bad end phase start": (PAPER + '[methods.mppo]\nend_phase_start = "cold"\n', None,
                                  ["methods.mppo.end_phase_start", "'best'", "'warm'"]),
+    "mppo negative rti dual tolerance": (PAPER + '[methods.mppo]\nrti_dual_tol = -1e-4\n', None,
+                                         ["methods.mppo.rti_dual_tol", ">= 0"]),
     "smppo bad end phase": (PAPER + '[methods.smppo]\nend_phase = "replan"\n', None,
                             ["methods.smppo.end_phase", "'follow'", "'resolve'"]),
     "mppo bad end credit": (PAPER + '[methods.mppo]\nend_credit = true\n', None,

@@ -78,8 +78,11 @@ class MPPOSettings:
     warm_mu_strategy: str = "monotone"  # IPOPT's barrier update on warm starts: "adaptive" | "monotone" (docs/performance.md)
     warm_mu_init: float = 1e-6  # IPOPT's first barrier parameter on warm starts
     kkt_regularization: str = "always"  # IPOPT's constraint-block regularisation: "always" (perturb_always_cd) | "as-needed"
-    solver: str = "ipopt"  # warm steps: "ipopt" (converged to tol) | "rti" (real-time iterations, methods/rti.py)
-    rti_max_iter: int = 2  # "rti": Newton steps per warm step at most (then IPOPT, if not near enough)
+    solver: str = "rti"  # warm steps: "rti" (real-time iterations, methods/rti.py; IPOPT where they fall
+    # back, for cold starts and the end phase) | "ipopt" (every warm step converged by IPOPT to tol)
+    rti_max_iter: int = 5  # "rti": Newton steps per warm step at most (then IPOPT, if not near enough)
+    rti_dual_tol: float = 1e-4  # "rti": a step is applied only once its stationarity residual is <= this
+    # (but for the horizon's last intervals; 0: the constraints alone decide; docs/performance.md)
     end_phase_start: str = "best"  # the end phase's first step: "best" of its warm and a cold solve | "warm" only
     end_phase: str = "follow"  # after it: "follow" its plan (the whole rest of the task) | "resolve" every step
 
@@ -167,6 +170,7 @@ def _mppo_settings(c: _Table, m: MPPOSettings, cls: type = MPPOSettings, **extra
         kkt_regularization=c.string("kkt_regularization", m.kkt_regularization, choices=("always", "as-needed")),
         solver=c.string("solver", m.solver, choices=("ipopt", "rti")),
         rti_max_iter=c.integer("rti_max_iter", m.rti_max_iter, ge=1, le=100),
+        rti_dual_tol=c.number("rti_dual_tol", m.rti_dual_tol, ge=0.0),
         end_phase_start=c.string("end_phase_start", m.end_phase_start, choices=("best", "warm")),
         end_phase=c.string("end_phase", m.end_phase, choices=("follow", "resolve")),
         **extra,

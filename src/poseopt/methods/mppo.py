@@ -648,7 +648,7 @@ def assemble(nlp: HorizonNLP, run, s_of_t, sd_of_t, method: str, solve_time: flo
         "ipopt_iterations": {"median": float(np.median(run.iterations)), "max": int(max(run.iterations))},
         **({"rti_fallbacks": run.rti_fallbacks, "rti_end_phase_steps": run.rti_end_phase,
             "rti_firmed_plans": run.rti_firmed, "rti_end_checks": run.end_checked,
-            "rti_max_iter": nlp.settings.rti_max_iter}
+            "rti_max_iter": nlp.settings.rti_max_iter, "rti_dual_tol": nlp.settings.rti_dual_tol}
            if nlp.settings.solver == "rti" else {}),
         "end_phase_start": run.end_phase_start,  # {} if the run never got there
         "end_phase": nlp.settings.end_phase,  # "follow": its first converged plan applied as it is

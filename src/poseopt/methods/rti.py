@@ -86,7 +86,10 @@ RTI_FRESH = 4  # unchecked: the last two (kept by the shift), the copy it insert
 RTI_FALLBACK_VIOL = 1e-4  # largest violation of the intervals a fallback may apply from a Newton-step plan
 PRIMAL_REG = 1e-8  # delta: keeps the Hessian block quasi-definite where W + Sigma is singular
 DUAL_REG = 1e-8  # eps: the equalities' diagonal entry (near-dependent servo constraints at rest)
+RTI_REFINE = 6  # iterative refinement rounds of each Newton step against the unregularised KKT matrix, at most ...
+REFINED = 1e-10  # ... until its residual is within this of the right-hand side's (each round gains ~1e-2)
 TO_BOUNDARY = 0.995  # fraction-to-the-boundary factor (IPOPT's tau_min)
+RTI_DUAL_TAIL = 8  # the horizon's last intervals, left out of the stationarity check (rti_dual_tol)
 RTI_STATUS = "RTI_Step"  # a step's status (solver_status) when its Newton steps were applied
 
 
@@ -161,7 +164,8 @@ class RealTimeIteration:
             return self._ipopt(guess, p, lbx, ubx, lam_x, lam_g)
         started = time.perf_counter()
         w, lam, z_l, z_u, iterations, violation = self.newton(guess, p, lbx, ubx, lam_x, lam_g)
-        if np.all(np.isfinite(w)) and self._near(violation):
+        dual_tol = self.nlp.settings.rti_dual_tol
+        if np.all(np.isfinite(w)) and self._near(violation) and (not dual_tol or self.dual <= dual_tol):
             per = self.nlp.constraints_per_interval
             within = violation.reshape(self.nlp.N, per).max(axis=1) <= RTI_FALLBACK_VIOL
             sol = Solution(x=w, lam_x=z_u - z_l, lam_g=lam, status=RTI_STATUS, success=True,
@@ -235,10 +239,31 @@ class RealTimeIteration:
         return sp.csc_matrix((data, self._pattern.indices, self._pattern.indptr), shape=self._pattern.shape)
 
     def _step(self, hess, jac, sigma, diag_g, data, rhs) -> np.ndarray | None:
-        """The Newton step (None if the KKT matrix could not be factorised)."""
+        """The Newton step (None if the KKT matrix could not be factorised): solved with the
+        regularised matrix's factors, then refined (up to RTI_REFINE rounds, until the residual is
+        REFINED of the right-hand side's) against the matrix without the regularisation, so that
+        it is the exact Newton step.  Without the refinement the regularisation (1e-8 on both
+        diagonals, which QDLDL's pivot-free LDL' needs) left residuals of up to 8 % of the
+        right-hand side on the reference's warm steps, and the iterates converged linearly, at a
+        rate of ~0.1, instead of quadratically (docs/performance.md)."""
         if not self._factorise(hess, jac, sigma, diag_g, data):
             return None
         step = self._factor.solve(rhs)
+        if RTI_REFINE:
+            exact = self.kkt(hess, jac, sigma - PRIMAL_REG, np.where(self.equality, 0.0, diag_g))
+            diagonal = exact.diagonal()
+            def residual(x: np.ndarray) -> np.ndarray:  # (the upper triangle stored: K x = U x + U' x - diag(U) x)
+                return rhs - (exact @ x + exact.T @ x - diagonal * x)
+            r = residual(step)
+            target = REFINED * np.abs(rhs).max()
+            for _ in range(RTI_REFINE):
+                if np.abs(r).max() <= target:
+                    break
+                refined = step + self._factor.solve(r)
+                r_refined = residual(refined)
+                if not np.abs(r_refined).max() < np.abs(r).max():  # (a singular exact matrix: keep the better)
+                    break
+                step, r = refined, r_refined
         return step if np.all(np.isfinite(step)) else None
 
     def _factorise(self, hess, jac, sigma, diag_g, data) -> bool:
@@ -292,8 +317,17 @@ class RealTimeIteration:
         violation = np.full(len(lam), np.inf)
         iterations = 0
         self.steps: list[float] = []
-        for iterations in range(1, (max_iter or self.max_iter) + 1):
+        self.dual = np.inf
+        limit = max_iter or self.max_iter
+        dual_tol = self.nlp.settings.rti_dual_tol or None
+        for iterations in range(1, limit + 1 + (dual_tol is not None)):
             grad_l, g, jac, hess = self._terms(w, p, lam)
+            if dual_tol is not None and iterations > 1:
+                head = max(self.nlp.per_interval, n - RTI_DUAL_TAIL * self.nlp.per_interval)
+                self.dual = float(np.abs(grad_l - z_l + z_u)[:head].max())
+                if (until_near and self._near(violation) and self.dual <= dual_tol) or iterations > limit:
+                    iterations -= 1
+                    break
             # the one-sided rows' slacks and their multipliers (sMPPO), from g at this iterate
             slack = np.where(low, np.maximum(g, lbg + 1e-9), g)
             s_g = np.where(low, slack - lbg, 1.0)
@@ -310,15 +344,16 @@ class RealTimeIteration:
             dz_u = np.where(has_u, (mu - z_u * s_u + z_u * dw) / s_u, 0.0)
             ds = np.where(low, s_g / z_g * (lam + dlam + mu / s_g), 0.0)
             alpha = min(_to_boundary(s_l, dw, has_l), _to_boundary(s_u, -dw, has_u), _to_boundary(s_g, ds, low))
-            alpha_z = min(_to_boundary(z_l, dz_l, has_l), _to_boundary(z_u, dz_u, has_u))
             w = w + alpha * dw
             self.steps.append(float(np.abs(alpha * dw).max()))
             lam = lam + alpha * dlam
-            z_l, z_u = z_l + alpha_z * dz_l, z_u + alpha_z * dz_u
             s_l, s_u = np.where(has_l, w - lbx, 1.0), np.where(has_u, ubx - w, 1.0)
+            # (not one step length for all multipliers: a bound left behind took them all to 0.4-0.7
+            # of a step for 8 iterations, its multiplier falling by half each, docs/performance.md)
+            z_l, z_u = _bound_multipliers(z_l, dz_l, s_l, has_l, mu), _bound_multipliers(z_u, dz_u, s_u, has_u, mu)
             g = self._g(w, p)[0]
             violation = np.abs(g - np.clip(g, self.nlp.lbg, self.nlp.ubg))
-            if until_near and self._near(violation):
+            if until_near and self._near(violation) and dual_tol is None:
                 break
         return w, lam, z_l, z_u, iterations, violation
 
@@ -328,6 +363,15 @@ def _coordinates(sparsity: ca.Sparsity) -> tuple[np.ndarray, np.ndarray]:
     rows = np.asarray(sparsity.row())
     cols = np.repeat(np.arange(sparsity.size2()), np.diff(np.asarray(sparsity.colind())))
     return rows, cols
+
+
+def _bound_multipliers(z: np.ndarray, dz: np.ndarray, slack: np.ndarray, mask: np.ndarray, mu: float) -> np.ndarray:
+    """The bounds' multipliers after a Newton step: each its full step where that keeps it above
+    (1 - tau) of its value, else mu / its new slack (the value the barrier's complementarity
+    z s = mu gives it: a bound that was active and no longer is)."""
+    full = z + dz
+    blocked = mask & (full < (1.0 - TO_BOUNDARY) * z)
+    return np.where(mask, np.where(blocked, mu / np.maximum(slack, 1e-300), full), 0.0)
 
 
 def _to_boundary(value: np.ndarray, change: np.ndarray, mask: np.ndarray) -> float:
