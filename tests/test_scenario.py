@@ -1,6 +1,7 @@
 """Scenario files: merging onto a base, and a one-line error for each kind of bad input."""
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import sys
 from pathlib import Path
@@ -181,3 +182,14 @@ def test_unreachable_start_names_the_fixed_joints(tmp_path, capsys):
     assert main(["validate", str(f)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "start.q" in err and "rail = 0" in err and "out of reach" in err
+
+
+def test_the_digest_covers_the_settings_as_they_apply_defaults_included():
+    """compare reuses a finished result only for the same digest: a result computed with other
+    defaults (another version's, e.g. IPOPT at every step before real-time iterations became the
+    default) must not pass for this one's; the same scenario read twice has the same digest."""
+    sc = poseopt.load_scenario("paper")
+    assert poseopt.load_scenario("paper").digest == sc.digest
+    other = dataclasses.replace(sc, mppo=dataclasses.replace(sc.mppo, solver="ipopt"))
+    assert other.data == sc.data and other.digest != sc.digest
+    assert dataclasses.replace(sc, smppo=dataclasses.replace(sc.smppo, rti_dual_tol=0.0)).digest != sc.digest

@@ -82,7 +82,8 @@ class MPPOSettings:
     # back, for cold starts and the end phase) | "ipopt" (every warm step converged by IPOPT to tol)
     rti_max_iter: int = 5  # "rti": Newton steps per warm step at most (then IPOPT, if not near enough)
     rti_dual_tol: float = 1e-4  # "rti": a step is applied only once its stationarity residual is <= this
-    # (but for the horizon's last intervals; 0: the constraints alone decide; docs/performance.md)
+    # (max |grad f + J'lam - z_l + z_u| in the NLP's units: the cost in 1/100 J, the constraints
+    # as scaled for IPOPT; but for the horizon's last 8 intervals; 0: the constraints alone decide)
     end_phase_start: str = "best"  # the end phase's first step: "best" of its warm and a cold solve | "warm" only
     end_phase: str = "follow"  # after it: "follow" its plan (the whole rest of the task) | "resolve" every step
 
@@ -140,8 +141,11 @@ class Scenario:
 
     @property
     def digest(self) -> str:
-        """A hash of the merged scenario data (and the waypoints), stable across runs."""
-        text = json.dumps(self.data, sort_keys=True, default=str) + repr(self.path.waypoints.tobytes())
+        """A hash of the merged scenario data (and the waypoints) and of the methods' settings as
+        they apply, defaults included, stable across runs: a result computed with other defaults
+        (another version's) is not the same result."""
+        settings = repr((self.ik, self.energy_ik, self.mppo, self.smppo))
+        text = json.dumps(self.data, sort_keys=True, default=str) + repr(self.path.waypoints.tobytes()) + settings
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 

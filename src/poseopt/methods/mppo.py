@@ -204,8 +204,9 @@ class HorizonNLP:
         Derived once for one interval and its terminal cost (:attr:`structure`,
         ``methods/structure.py``) and mapped over the horizon, instead of from the whole
         horizon's f and g: the same values (``test_the_solvers_derivative_functions_match_casadis_own``),
-        derived and common subexpressions eliminated on 1/N of the expression graph.  Measured on
-        the reference horizon (docs/performance.md): set-up 17.6 s -> 0.5 s (C).
+        derived and common subexpressions eliminated on 1/N of the expression graph, and as fast
+        to evaluate.  Measured on the reference horizon (``benchmarks/setup_time.py --flat``):
+        set-up 13.8 -> 0.54 s (C), 28.3 -> 1.1 s (D).
         Without a structure (an NLP built elsewhere), from the whole f and g with ``ca.cse``.
         """
         if self.structure is not None:

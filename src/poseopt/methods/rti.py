@@ -305,7 +305,10 @@ class RealTimeIteration:
 
     def newton(self, guess, p, lbx, ubx, lam_x, lam_g, max_iter: int | None = None, until_near: bool = True):
         """Up to ``max_iter`` (default the settings' ``rti_max_iter``) primal-dual Newton steps at
-        barrier parameter RTI_MU (module doc), stopping once near enough to apply (``until_near``);
+        barrier parameter RTI_MU (module doc), stopping once near enough to apply (``until_near``:
+        the constraints met, and with ``rti_dual_tol`` the Lagrangian's gradient within it but for
+        the last RTI_DUAL_TAIL intervals, evaluated at the top of the next iteration; ``dual``
+        then holds it for the iterate returned);
         the iterate, its constraints' and its bounds' lower and upper multipliers, the iterations
         taken and the constraint violation per row.  ``steps`` then holds each step's largest
         change of a variable (for tests of the convergence rate).  No variable may be fixed by its
