@@ -118,8 +118,8 @@ class RealTimeIteration:
         self.lower = ~self.equality & np.isfinite(lbg) & ~np.isfinite(ubg)  # g >= lbg rows (sMPPO)
         if np.any(~self.equality & ~self.lower):
             raise NotImplementedError("real-time iterations handle equalities and g >= lbg rows only")
-        terms, g_fun = self._functions(nlp)
-        self._terms, self._g = BufferedCall(terms), BufferedCall(g_fun)
+        terms, g_fun, stationarity = self._functions(nlp)
+        self._terms, self._g, self._stationarity = BufferedCall(terms), BufferedCall(g_fun), BufferedCall(stationarity)
         self._pattern, self._at = self._kkt_pattern()
         self._factor: qdldl.Solver | None = None
         self.firmed = 0  # Newton-step plans converged by IPOPT when the loop had to fall back on them (firm_up)
@@ -129,7 +129,7 @@ class RealTimeIteration:
 
     # ------------------------------------------------------------------ set-up
     @staticmethod
-    def _functions(nlp: HorizonNLP) -> tuple[ca.Function, ca.Function]:
+    def _functions(nlp: HorizonNLP) -> tuple[ca.Function, ca.Function, ca.Function]:
         """(w, p, lam) -> (grad of the Lagrangian, g, the nonzeros of dg/dw, those of the upper
         triangle of its Hessian), one call a Newton step; and (w, p) -> g.  An MX graph over the
         NLP's own derivative functions (the ones IPOPT gets), so nothing is derived twice."""
@@ -140,7 +140,9 @@ class RealTimeIteration:
         g, jac = d["jac_g"](x, p)
         hess = d["hess_lag"](x, p, 1.0, lam)
         terms = ca.Function("rti_terms", [x, p, lam], [grad_f + ca.mtimes(jac.T, lam), g, jac.nz[:], hess.nz[:]])
-        return terms, ca.Function("rti_g", [nlp.x, nlp.p], [nlp.g])
+        # after a step, for the check: the Lagrangian's gradient and g without the Hessian (C: ~1 of ~3 ms)
+        stationarity = ca.Function("rti_stationarity", [x, p, lam], [grad_f + ca.mtimes(jac.T, lam), g])
+        return terms, ca.Function("rti_g", [nlp.x, nlp.p], [nlp.g]), stationarity
 
     def _kkt_pattern(self) -> tuple[sp.csc_matrix, dict[str, np.ndarray]]:
         """The upper triangle of the KKT matrix as one fixed pattern, and where in its nonzeros the
@@ -307,8 +309,7 @@ class RealTimeIteration:
         """Up to ``max_iter`` (default the settings' ``rti_max_iter``) primal-dual Newton steps at
         barrier parameter RTI_MU (module doc), stopping once near enough to apply (``until_near``:
         the constraints met, and with ``rti_dual_tol`` the Lagrangian's gradient within it but for
-        the last RTI_DUAL_TAIL intervals, evaluated at the top of the next iteration; ``dual``
-        then holds it for the iterate returned);
+        the last RTI_DUAL_TAIL intervals; ``dual`` then holds it for the iterate returned);
         the iterate, its constraints' and its bounds' lower and upper multipliers, the iterations
         taken and the constraint violation per row.  ``steps`` then holds each step's largest
         change of a variable (for tests of the convergence rate).  No variable may be fixed by its
@@ -331,16 +332,10 @@ class RealTimeIteration:
         iterations = 0
         self.steps: list[float] = []
         self.dual = np.inf
-        limit = max_iter or self.max_iter
-        dual_tol = self.nlp.settings.rti_dual_tol or None
-        for iterations in range(1, limit + 1 + (dual_tol is not None)):
+        dual_tol = self.nlp.settings.rti_dual_tol
+        head = max(self.nlp.per_interval, n - RTI_DUAL_TAIL * self.nlp.per_interval)
+        for iterations in range(1, (max_iter or self.max_iter) + 1):
             grad_l, g, jac, hess = self._terms(w, p, lam)
-            if dual_tol is not None and iterations > 1:
-                head = max(self.nlp.per_interval, n - RTI_DUAL_TAIL * self.nlp.per_interval)
-                self.dual = float(np.abs(grad_l - z_l + z_u)[:head].max())
-                if (until_near and self._near(violation) and self.dual <= dual_tol) or iterations > limit:
-                    iterations -= 1
-                    break
             # the one-sided rows' slacks and their multipliers (sMPPO), from g at this iterate
             slack = np.where(low, np.maximum(g, lbg + 1e-9), g)
             s_g = np.where(low, slack - lbg, 1.0)
@@ -364,9 +359,13 @@ class RealTimeIteration:
             # (not one step length for all multipliers: a bound left behind took them all to 0.4-0.7
             # of a step for 8 iterations, its multiplier falling by half each, docs/performance.md)
             z_l, z_u = _bound_multipliers(z_l, dz_l, s_l, has_l, mu), _bound_multipliers(z_u, dz_u, s_u, has_u, mu)
-            g = self._g(w, p)[0]
+            if dual_tol:  # the constraints and the Lagrangian's gradient at the new iterate
+                grad_new, g = self._stationarity(w, p, lam)
+                self.dual = float(np.abs(grad_new - z_l + z_u)[:head].max())
+            else:
+                g = self._g(w, p)[0]
             violation = np.abs(g - np.clip(g, self.nlp.lbg, self.nlp.ubg))
-            if until_near and self._near(violation) and dual_tol is None:
+            if until_near and self._near(violation) and (not dual_tol or self.dual <= dual_tol):
                 break
         return w, lam, z_l, z_u, iterations, violation
 
