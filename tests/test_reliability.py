@@ -253,7 +253,8 @@ def test_ctrl_c_in_compare_keeps_the_table_of_what_is_done(compared, tmp_path, m
     shutil.copytree(compared.out, out)
     s = _summary(out / "smppo")
     (out / "smppo" / "summary.json").write_text(json.dumps({**s, "status": "interrupted"}))  # to be redone
-    real, calls = mppo_module.IpoptSolver.solve, []
+    from poseopt.methods.rti import RealTimeIteration  # (the default step solver: one solve a step)
+    real, calls = RealTimeIteration.solve, []
 
     def solve(self, *args, **kwargs):
         calls.append(1)
@@ -261,7 +262,7 @@ def test_ctrl_c_in_compare_keeps_the_table_of_what_is_done(compared, tmp_path, m
             os.kill(os.getpid(), signal.SIGINT)
         return real(self, *args, **kwargs)
 
-    monkeypatch.setattr(mppo_module.IpoptSolver, "solve", solve)
+    monkeypatch.setattr(RealTimeIteration, "solve", solve)
     assert main(["compare", str(compared.scenario), "--out", str(out), "--jobs", "1"]) == 130
     table = (out / "comparison.txt").read_text()
     assert "smppo (interrupted)" in table and "mppo-3joint" in table and "100.0 %" in table

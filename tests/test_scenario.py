@@ -192,4 +192,23 @@ def test_the_digest_covers_the_settings_as_they_apply_defaults_included():
     assert poseopt.load_scenario("paper").digest == sc.digest
     other = dataclasses.replace(sc, mppo=dataclasses.replace(sc.mppo, solver="ipopt"))
     assert other.data == sc.data and other.digest != sc.digest
-    assert dataclasses.replace(sc, smppo=dataclasses.replace(sc.smppo, rti_dual_tol=0.0)).digest != sc.digest
+    assert dataclasses.replace(sc, smppo=dataclasses.replace(sc.smppo, rti_dual_tol=1e-3)).digest != sc.digest
+
+
+def test_smppo_has_its_own_real_time_iteration_defaults_unless_mppo_sets_them(tmp_path):
+    """D's Newton steps are applied once the constraints are met (no stationarity check, at most 2
+    a step) unless [methods.mppo] sets rti_max_iter or rti_dual_tol (then D takes both from it)
+    or [methods.smppo] sets them; C's defaults are the checked ones."""
+    def load(text: str):
+        (tmp_path / "s.toml").write_text('base = "paper"\n' + text)
+        return poseopt.load_scenario(tmp_path / "s.toml")
+
+    sc = load("")
+    assert (sc.mppo.rti_max_iter, sc.mppo.rti_dual_tol) == (5, 1e-4)
+    assert (sc.smppo.rti_max_iter, sc.smppo.rti_dual_tol) == (2, 0.0) and sc.smppo.solver == "rti"
+    sc = load("[methods.mppo]\nrti_dual_tol = 1e-5\n")
+    assert (sc.smppo.rti_max_iter, sc.smppo.rti_dual_tol) == (5, 1e-5) == (sc.mppo.rti_max_iter, sc.mppo.rti_dual_tol)
+    sc = load("[methods.smppo]\nrti_dual_tol = 1e-4\nrti_max_iter = 6\n")
+    assert (sc.smppo.rti_max_iter, sc.smppo.rti_dual_tol) == (6, 1e-4) and sc.mppo.rti_max_iter == 5
+    sc = load('[methods.mppo]\nsolver = "ipopt"\n')
+    assert sc.smppo.solver == "ipopt"

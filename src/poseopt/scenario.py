@@ -92,7 +92,9 @@ class MPPOSettings:
 class SMPPOSettings(MPPOSettings):
     """Method D, sMPPO (eq. 6.1-6.10): MPPO with the timing law s(t) optimised too.
 
-    Every MPPO setting applies (``[methods.smppo]`` starts from ``[methods.mppo]``'s values), plus:
+    Every MPPO setting applies (``[methods.smppo]`` starts from ``[methods.mppo]``'s values, but
+    for ``rti_max_iter`` and ``rti_dual_tol``, whose defaults are D's own unless ``[methods.mppo]``
+    sets either; and the wall-time caps, at most D's), plus:
     """
 
     feed_weight: float = 400.0  # [W s^2/m^2] lambda of eq. (6.10), on the feed sd^2 (not s^2)
@@ -105,6 +107,11 @@ class SMPPOSettings(MPPOSettings):
     max_step_time: float = 5.0  # [s] wall time per step (a step that stalls falls back, as in C)
     stall_time: float = 3.0  # [s] a feed below 1 mm/s this long, short of the path's end, stops the run
     cold_max_time: float = 30.0  # [s] a cold retry's wall time (a stalling step was seen to take minutes)
+    # D's own defaults for these two, unless [methods.mppo] sets either or [methods.smppo] sets them: Newton steps
+    # applied once the constraints are met, no stationarity check (D's runs did not drift without it:
+    # within 0.11 % of IPOPT's energy in every reference run, at 22 instead of 52 ms a step; docs/performance.md)
+    rti_max_iter: int = 2
+    rti_dual_tol: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -181,8 +188,13 @@ def _mppo_settings(c: _Table, m: MPPOSettings, cls: type = MPPOSettings, **extra
     )
 
 
-def _smppo_settings(c: _Table, mppo: MPPOSettings, length: float, duration: float) -> SMPPOSettings:
-    """``[methods.smppo]``: MPPO's settings (as ``[methods.mppo]`` gives them) plus the time scaling."""
+OWN_DEFAULTS = ("rti_max_iter", "rti_dual_tol")  # D's own defaults unless [methods.mppo] sets either
+
+
+def _smppo_settings(c: _Table, mppo: MPPOSettings, length: float, duration: float,
+                    set_in_mppo: frozenset[str] = frozenset()) -> SMPPOSettings:
+    """``[methods.smppo]``: MPPO's settings (as ``[methods.mppo]`` gives them; ``set_in_mppo``:
+    the keys that table sets) plus the time scaling."""
     d = SMPPOSettings
     feed_min = c.number("feed_min", d.feed_min, ge=0.0, unit="m/s")
     feed_max = c.number("feed_max", d.feed_max, gt=0.0, unit="m/s")
@@ -195,7 +207,9 @@ def _smppo_settings(c: _Table, mppo: MPPOSettings, length: float, duration: floa
     if max_duration < length / feed_max:
         c.fail("max_duration", f"must be >= the path at the highest feed, {length / feed_max:.3g} s, got {max_duration:g}")
     base = dataclasses.replace(mppo, max_step_time=min(mppo.max_step_time, d.max_step_time),
-                               cold_max_time=min(mppo.cold_max_time, d.cold_max_time))
+                               cold_max_time=min(mppo.cold_max_time, d.cold_max_time),
+                               **({k: getattr(d, k) for k in OWN_DEFAULTS} if not set_in_mppo else {}))
+    # (the two as a pair: a [methods.mppo] that sets either sets both for D)
     return _mppo_settings(c, base, SMPPOSettings, feed_weight=c.number("feed_weight", d.feed_weight, ge=0.0,
                                                                        unit="W s^2/m^2"),
                           feed_min=feed_min, feed_max=feed_max, progress_weight=progress, max_duration=max_duration,
@@ -440,9 +454,10 @@ def _validate(data: dict, origin: _Origin, label: str) -> Scenario:
     b.done()
     c = methods.table("mppo", required=False)
     mppo = _mppo_settings(c, MPPOSettings())
+    set_in_mppo = frozenset(k for k in OWN_DEFAULTS if c.has(k))
     c.done()
     c = methods.table("smppo", required=False)
-    smppo = _smppo_settings(c, mppo, path.length, duration)
+    smppo = _smppo_settings(c, mppo, path.length, duration, set_in_mppo)
     c.done()
     methods.done()
     top.done()
