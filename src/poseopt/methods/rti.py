@@ -36,10 +36,11 @@ horizon shows there first (on the 3-joint reference, in the steps before its cor
 three other hard stretches, up to 13 mm in intervals 57 to 60 of 65, growing from the horizon's
 end inwards; at most 0.028 mm there in any accepted step of the 5-joint run), and a plan
 accepted across it leaves the loop no feasible plan to fall back on (below).
-With ``rti_dual_tol`` > 0 (the default 1e-4) a step is near enough only once, besides, the
-Lagrangian's gradient grad f + J' lam - z_l + z_u is within it on all but the last RTI_DUAL_TAIL
-intervals; the Newton steps go on (up to ``rti_max_iter``) until it is.  Applied as soon as the
-constraints were met, the steps left a stationarity residual that moved C, step after step,
+With ``rti_dual_tol`` > 0 (C's default 1e-4; D's is 0: its runs did not drift) a step is near
+enough only once, besides, the Lagrangian's gradient grad f + J' lam - z_l + z_u is within it on
+all but the last RTI_DUAL_TAIL intervals; the Newton steps go on (up to ``rti_max_iter``) until
+it is.  Applied as soon as the constraints were met, the steps left a stationarity residual
+that moved C, step after step,
 along the rail / hexapod-x direction (which holding still costs nothing along): ``hex_x`` 3.3 cm
 off IPOPT's run at t = 15 s, the end phase entered 1.5 cm off and the whole run 1-2 % dearer;
 with the check C ends within 0.3 % of IPOPT's run (docs/performance.md).  Two things make those
