@@ -107,9 +107,10 @@ class SMPPOSettings(MPPOSettings):
     max_step_time: float = 5.0  # [s] wall time per step (a step that stalls falls back, as in C)
     stall_time: float = 3.0  # [s] a feed below 1 mm/s this long, short of the path's end, stops the run
     cold_max_time: float = 30.0  # [s] a cold retry's wall time (a stalling step was seen to take minutes)
-    # D's own defaults for these two, unless [methods.mppo] sets either or [methods.smppo] sets them: Newton steps
-    # applied once the constraints are met, no stationarity check (D's runs did not drift without it:
-    # within 0.11 % of IPOPT's energy in every reference run, at 22 instead of 52 ms a step; docs/performance.md)
+    # D's own defaults for these two, unless [methods.mppo] sets either or [methods.smppo] sets them:
+    # Newton steps applied once the constraints are met, no stationarity check (D's runs did not
+    # drift without it: within 0.11 % of IPOPT's energy in every reference run, at 22 instead of
+    # 52 ms a step; docs/performance.md)
     rti_max_iter: int = 2
     rti_dual_tol: float = 0.0
 
