@@ -69,7 +69,12 @@ def test_compare_writes_one_folder_per_method_and_a_table(compared):
         _check_folder(out / method, ["rail", "shoulder", "elbow"])
     summary = _check_folder(out / "mppo", ["rail", "shoulder", "elbow", "hex_x", "hex_y"])
     assert summary["steps"] > 0 and set(summary["step_ms"]) == set(summary["step_cpu_ms"]) == {"median", "p95", "max"}
-    assert "cpu ms" in printed
+    assert "cpu ms" in printed and "steps by" in printed
+    # what solved the steps, a column of its own: C's real-time iterations with the stationarity
+    # check, D's without (their defaults), and nothing for the IK methods
+    rows = {line.split()[0]: line.split()[-1] for line in printed.splitlines() if line.split()[:1] in
+            (["ik"], ["mppo"], ["smppo"])}
+    assert rows == {"ik": "-", "mppo": "rti+dual", "smppo": "rti"}
     # every applied step was solved once, or was one of the end phase's plan followed unsolved
     assert summary["end_phase"] == "follow" and summary["end_phase_followed_steps"] > 0
     assert sum(summary["solver_status"].values()) + summary["end_phase_followed_steps"] == summary["steps"]

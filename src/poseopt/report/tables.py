@@ -12,12 +12,14 @@ PAPER = {
 }
 
 COLUMNS = ("method", "energy J", "loss J", "mech J", "E-dV J", "no-regen J", "of A", "paper", "duration s",
-           "paper s", "RMSE m", "max err m", "solve s", "step ms", "cpu ms")
+           "paper s", "RMSE m", "max err m", "solve s", "step ms", "cpu ms", "steps by")
 
 
 def comparison_rows(summaries: dict[str, dict[str, Any]], reference: str = "ik") -> list[tuple[str, ...]]:
     """One row of strings a method: energy and its parts, share of A (and the paper's), duration,
-    errors, total solve time and median step time, wall and CPU (receding-horizon methods)."""
+    errors, total solve time and median step time, wall and CPU, and what solved the steps
+    (receding-horizon methods: "rti", real-time iterations, with "+dual" when their stationarity
+    is checked too, or "ipopt")."""
     e_ref = summaries[reference]["energy_J"] if reference in summaries else None
     rows = []
     for name, s in summaries.items():
@@ -31,8 +33,16 @@ def comparison_rows(summaries: dict[str, dict[str, Any]], reference: str = "ik")
             f"{s['duration_s']:.2f}", paper.get("duration", "-"),
             f"{s['rmse_m']:.2e}", f"{s['max_error_dense_m']:.2e}", f"{s['solve_time_s']:.1f}",
             f"{step:.0f}" if step is not None else "-", f"{cpu:.0f}" if cpu is not None else "-",
+            _solver(s),
         ))
     return rows
+
+
+def _solver(summary: dict[str, Any]) -> str:
+    solver = summary.get("solver")
+    if solver is None:
+        return "-"
+    return f"{solver}+dual" if solver == "rti" and summary.get("rti_dual_tol") else str(solver)
 
 
 def comparison_table(summaries: dict[str, dict[str, Any]], reference: str = "ik") -> str:
