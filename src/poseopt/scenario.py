@@ -562,6 +562,9 @@ def _path(table: _Table) -> ReferencePath:
         table.fail("waypoints", "set either path.waypoints or path.reference, not both")
     if table.has("waypoints"):
         file = table.string("waypoints")
+        if not Path(file).is_file():  # (the file's own problems are read_waypoints', naming it and the line)
+            what = "a folder" if Path(file).is_dir() else "no such file"
+            table.fail("waypoints", f"must name a waypoint CSV file (header x,y), got {file!r}: {what}")
         points = read_waypoints(Path(file))
         source = file
     else:
