@@ -3,21 +3,24 @@ barrier KKT system, against IPOPT on the same NLPs, on a short path with a small
 from __future__ import annotations
 
 import dataclasses
+import importlib
 
 import casadi as ca
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 import poseopt
 from poseopt.feasibility import start_pose
 from poseopt.methods.ik import IKTerms
 from poseopt.methods.mppo import IpoptSolver, build_horizon_nlp
 from poseopt.methods.receding import FixedTiming, run_receding
-import poseopt.methods.rti as rti_module
 from poseopt.methods.rti import DUAL_REG, PRIMAL_REG, RTI_DUAL_TAIL, RTI_MU, RTI_STATUS, RealTimeIteration
 from poseopt.methods.smppo import ScaledTiming
 
 from conftest import SHORT_PATH
+
+rti_module = importlib.import_module("poseopt.methods.rti")
 
 SETTINGS = {"horizon": 16, "h": 0.025, "degree": 3}
 
@@ -130,18 +133,12 @@ def test_a_refined_newton_step_solves_the_unregularised_kkt_system(fixed_timing,
     rhs = rng.uniform(-1.0, 1.0, n + m)
     step = rti._step(hess, jac, sigma + PRIMAL_REG, np.full(m, DUAL_REG), None, rhs)
     upper = rti.kkt(hess, jac, sigma, np.zeros(m))
-    exact = upper + sp_triu_transposed(upper)
+    exact = upper + sp.triu(upper, k=1).T  # (the symmetric matrix from its stored upper triangle)
     residual = np.abs(exact @ step - rhs).max() / np.abs(rhs).max()
     if refine:
         assert residual < 1e-9
     else:
         assert residual > 1e-8  # (what the refinement is for: the test can tell the two apart)
-
-
-def sp_triu_transposed(upper):
-    """The strictly lower triangle of a symmetric matrix stored as its upper triangle."""
-    import scipy.sparse as sp
-    return sp.triu(upper, k=1).T
 
 
 def test_bound_multipliers_take_their_barrier_value_where_the_full_step_is_blocked():
