@@ -400,9 +400,12 @@ def build_horizon_nlp(robot: Robot, drives: DriveModel, settings: MPPOSettings,
         x_start = xs[-1]
     cost += terminal_cost(x_start, remaining, credit, progress)
     x_all = ca.vertcat(*w)
-    p_all = ca.vertcat(x0, ca.vec(refs), remaining, credit, u_prev, after_end, path_done, progress, feed_on)
+    p_parts = {"x0": x0, "refs": ca.vec(refs), "remaining": remaining, "credit": credit, "u_prev": u_prev,
+               "after_end": after_end, "path_done": path_done, "progress": progress, "feed_on": feed_on}
+    p_all = ca.vertcat(*p_parts.values())
+    p_at = dict(zip(p_parts, np.cumsum([0] + [v.numel() for v in p_parts.values()])))  # where each part starts
     structure = _interval_structure(interval, terminal_cost, big_n, d, nx, nu, n_tau, n_extra, scaled_time,
-                                    x_all.numel(), p_all.numel(), u_max)
+                                    x_all.numel(), p_all.numel(), p_at, u_max)
     return HorizonNLP(
         robot=robot, drives=drives, settings=settings, colloc=colloc,
         x=x_all, p=p_all, f=cost * COST_SCALE, g=ca.vertcat(*g),
@@ -414,11 +417,12 @@ def build_horizon_nlp(robot: Robot, drives: DriveModel, settings: MPPOSettings,
 
 
 def _interval_structure(interval, terminal_cost, big_n: int, d: int, nx: int, nu: int, n_tau: int, n_extra: int,
-                        scaled_time: bool, n_w: int, n_p: int, u_max: ca.DM) -> IntervalStructure:
+                        scaled_time: bool, n_w: int, n_p: int, p_at: dict[str, int], u_max: ca.DM) -> IntervalStructure:
     """The horizon NLP as N copies of one interval's function and a terminal cost (see
     :class:`~poseopt.methods.structure.IntervalStructure`): the same expressions as the loop in
     :func:`build_horizon_nlp` builds for the whole horizon, on one interval's symbols, and where
-    each interval finds its inputs in [x; p] (the layouts of ``w`` and ``p_all`` there)."""
+    each interval finds its inputs in [x; p] (the layout of ``w`` there; ``p_at``: where each part
+    of ``p_all`` starts)."""
     per = d * nx + n_tau * nu
     x_start, u_last, w_k = ca.SX.sym("x_start", nx), ca.SX.sym("u_last", nu), ca.SX.sym("w_k", per)
     xs = [w_k[j * nx:(j + 1) * nx] for j in range(d)]
@@ -431,23 +435,15 @@ def _interval_structure(interval, terminal_cost, big_n: int, d: int, nx: int, nu
     z = ca.vertcat(x_start, u_last, w_k)  # (ascending in x: the previous interval's last state, then its last control)
     q = ca.vertcat(ca.SX(0, 1) if k_refs is None else ca.vec(k_refs), after_k, done_k, feed)
     x_end, hold, credit_on, worth = ca.SX.sym("x_end", nx), ca.SX.sym("hold"), ca.SX.sym("credit"), ca.SX.sym("worth", n_extra)
-    # offsets in p_all = [x0, vec(refs), remaining, credit, u_prev, after_end, path_done, progress, feed_on]
-    n_refs = 0 if scaled_time else 2 * big_n * d
-    o_rem = nx + n_refs
-    o_uprev = o_rem + 2
-    o_after = o_uprev + nu
-    o_done = o_after + big_n
-    o_prog = o_done + n_extra * big_n
-    o_feed = o_prog + n_extra
-    assert o_feed + n_extra == n_p
+    o_uprev, o_after, o_done, o_feed = p_at["u_prev"], p_at["after_end"], p_at["path_done"], p_at["feed_on"]
     k = np.arange(big_n)[:, None]
     z_index = np.hstack([
-        np.where(k == 0, n_w + np.arange(nx), (k - 1) * per + (d - 1) * nx + np.arange(nx)),  # x0 for k = 0
+        np.where(k == 0, n_w + p_at["x0"] + np.arange(nx), (k - 1) * per + (d - 1) * nx + np.arange(nx)),  # x0 for k = 0
         np.where(k == 0, n_w + o_uprev + np.arange(nu), (k - 1) * per + d * nx + (n_tau - 1) * nu + np.arange(nu)),
         k * per + np.arange(per),
     ])
     q_index = np.hstack([
-        np.zeros((big_n, 0), int) if scaled_time else nx + 2 * d * k + np.arange(2 * d),
+        np.zeros((big_n, 0), int) if scaled_time else p_at["refs"] + 2 * d * k + np.arange(2 * d),
         o_after + k,
         o_done + k if scaled_time else np.zeros((big_n, 0), int),
         np.full((big_n, n_extra), o_feed),
@@ -458,7 +454,7 @@ def _interval_structure(interval, terminal_cost, big_n: int, d: int, nx: int, nu
                              [terminal_cost(x_end, hold, credit_on, worth) * COST_SCALE]),
         z_index=z_index.astype(np.int64), q_index=q_index.astype(np.int64),
         end_index=((big_n - 1) * per + (d - 1) * nx + np.arange(nx)).astype(np.int64),
-        terminal_q_index=np.r_[o_rem, o_rem + 1, o_prog + np.arange(n_extra)].astype(np.int64),
+        terminal_q_index=np.r_[p_at["remaining"], p_at["credit"], p_at["progress"] + np.arange(n_extra)].astype(np.int64),
         p_scale=np.concatenate([np.ones(o_uprev), 1.0 / np.asarray(u_max).ravel(), np.ones(n_p - o_uprev - nu)]),
         n_x=n_w, n_p=n_p)
 

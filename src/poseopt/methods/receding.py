@@ -271,6 +271,12 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
     path_end: float | None = None  # when the path was done
     following = False  # end_phase "follow": the converged end-phase plan in `previous` is applied as it is
     end_phase_from = 0  # index in result.step_seconds of the end phase's first step
+
+    def warm_plan(plan: Solution, shifts: int, keep: int, t0: float) -> np.ndarray:
+        """``plan`` shifted to the current step, its new last interval as ``shift`` asks."""
+        warm = _shifted(nlp, plan.x, shifts, keep, path_state=True)
+        return task.extend(terms, warm, t0) if settings.shift == "extend" else warm
+
     bar = progress(range(task.max_steps), desc=f"{label}: steps", unit="step")
     with trap() as ctrl_c:
         for step in bar:
@@ -281,10 +287,7 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
             following = following and offset + 1 < _feasible(previous, big_n)  # end_phase "follow": its plan, unsolved
             keep = nlp.kept_end(previous.x) if previous is not None else 0  # the same for plan and multipliers
             # the warm start (none while following: the task's end time is fixed then, no plan decides anything)
-            plan = _shifted(nlp, previous.x, offset + 1, keep, path_state=True) \
-                if previous is not None and not following else None
-            if plan is not None and settings.shift == "extend":
-                plan = task.extend(terms, plan, t0)
+            plan = warm_plan(previous, offset + 1, keep, t0) if previous is not None and not following else None
             started, started_cpu = time.perf_counter(), time.process_time()
             if plan is not None and offset == 0 and previous.feasible_intervals is not None \
                     and hasattr(solver, "firm_up") and task.fixes_end(x, plan):
@@ -299,9 +302,7 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
                 if firmed is not None:
                     result.end_checked += 1
                     previous, keep = firmed, nlp.kept_end(firmed.x)
-                    plan = _shifted(nlp, previous.x, 1, keep, path_state=True)
-                    if settings.shift == "extend":
-                        plan = task.extend(terms, plan, t0)
+                    plan = warm_plan(previous, 1, keep, t0)
             p, lbx, ubx = task.step(x, t0, u_prev, plan)
             if following:
                 offset += 1

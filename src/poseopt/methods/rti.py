@@ -88,6 +88,7 @@ import scipy.sparse as sp
 
 from poseopt.methods.calls import BufferedCall
 from poseopt.methods.mppo import HorizonNLP, IpoptSolver, Solution
+from poseopt.methods.structure import coordinates
 
 RTI_MU = 1e-6  # the barrier parameter of every Newton step (IPOPT's warm_mu_init on warm starts)
 RTI_HORIZON_VIOL = 1e-2  # largest constraint violation left in an applied plan but for its last RTI_TAIL intervals
@@ -150,8 +151,8 @@ class RealTimeIteration:
         Hessian's, the Jacobian's (transposed) and the two diagonals' entries go."""
         nlp = self.nlp
         n, m = nlp.x.numel(), nlp.g.numel()
-        h_rows, h_cols = _coordinates(nlp.derivatives["hess_lag"].sparsity_out(0))
-        j_rows, j_cols = _coordinates(nlp.derivatives["jac_g"].sparsity_out(1))
+        h_rows, h_cols = coordinates(nlp.derivatives["hess_lag"].sparsity_out(0))
+        j_rows, j_cols = coordinates(nlp.derivatives["jac_g"].sparsity_out(1))
         parts = {"hess": (h_rows, h_cols), "diag_x": (np.arange(n), np.arange(n)),
                  "jac": (j_cols, n + j_rows), "diag_g": (n + np.arange(m), n + np.arange(m))}
         rows = np.concatenate([r for r, _ in parts.values()])
@@ -369,13 +370,6 @@ class RealTimeIteration:
             if until_near and self._near(violation) and (not dual_tol or self.dual <= dual_tol):
                 break
         return w, lam, z_l, z_u, iterations, violation
-
-
-def _coordinates(sparsity: ca.Sparsity) -> tuple[np.ndarray, np.ndarray]:
-    """Row and column of each nonzero of a CasADi sparsity pattern (column-major)."""
-    rows = np.asarray(sparsity.row())
-    cols = np.repeat(np.arange(sparsity.size2()), np.diff(np.asarray(sparsity.colind())))
-    return rows, cols
 
 
 def _bound_multipliers(z: np.ndarray, dz: np.ndarray, slack: np.ndarray, mask: np.ndarray, mu: float) -> np.ndarray:

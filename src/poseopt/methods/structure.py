@@ -37,8 +37,8 @@ class IntervalStructure:
     n_p: int
 
 
-def _coordinates(sparsity: ca.Sparsity) -> tuple[np.ndarray, np.ndarray]:
-    """Row and column of each nonzero (column-major, CasADi's order)."""
+def coordinates(sparsity: ca.Sparsity) -> tuple[np.ndarray, np.ndarray]:
+    """Row and column of each nonzero of a CasADi sparsity pattern (column-major, CasADi's order)."""
     rows = np.asarray(sparsity.row(), np.int64)
     cols = np.repeat(np.arange(sparsity.size2(), dtype=np.int64), np.diff(np.asarray(sparsity.colind())))
     return rows, cols
@@ -80,7 +80,7 @@ def structured_derivatives(s: IntervalStructure) -> dict[str, ca.Function]:
 
     # where each local entry goes in the horizon's (-1: a parameter, dropped)
     z_var = np.where(s.z_index < n_x, s.z_index, -1)  # (N, nz)
-    j_rows, j_cols = _coordinates(local_jac.sparsity_out(1))
+    j_rows, j_cols = coordinates(local_jac.sparsity_out(1))
     g_rows = (np.arange(big_n)[:, None] * m + j_rows).ravel()
     g_cols = z_var[:, j_cols].ravel()
     kept = np.flatnonzero(g_cols >= 0)
@@ -88,8 +88,8 @@ def structured_derivatives(s: IntervalStructure) -> dict[str, ca.Function]:
     jac_take = np.empty(len(kept), np.int64)
     jac_take[at] = kept  # (one local entry per nonzero: the rows are one interval's)
     grad_scatter = _scatter(np.concatenate([z_var.ravel(), s.end_index]), n_x)
-    h_rows, h_cols = _coordinates(local_hess.sparsity_out(0))
-    e_rows, e_cols = _coordinates(end_hess.sparsity_out(0))
+    h_rows, h_cols = coordinates(local_hess.sparsity_out(0))
+    e_rows, e_cols = coordinates(end_hess.sparsity_out(0))
     rows = np.concatenate([z_var[:, h_rows].ravel(), s.end_index[e_rows]])
     cols = np.concatenate([z_var[:, h_cols].ravel(), s.end_index[e_cols]])
     valid = (rows >= 0) & (cols >= 0)
