@@ -123,8 +123,11 @@ def measure(method: str, steps: int, options: dict) -> dict:
             # per IPOPT iteration: all of it, and the part spent evaluating f, g and their derivatives
             "ms_per_iteration": 1e3 * float(np.median(seconds / np.maximum(iters, 1))),
             "function_share": float(np.median(functions / seconds)),
-            "fallbacks": getattr(solver, "fallbacks", 0),
-            "s_end": float(run.states[-1][-1][2 * robot.n]) if method == "smppo" else None}
+            "rti": isinstance(solver, RealTimeIteration), "fallbacks": getattr(solver, "fallbacks", 0),
+            "s_end": float(run.states[-1][-1][2 * robot.n]) if method == "smppo" else None,
+            # where the run is along the rail / hex_x direction (holding still costs nothing along it:
+            # how far a configuration drifts from IPOPT's run, docs/performance.md)
+            "hex_x_end": float(run.states[-1][-1][robot.names.index("hex_x")]) if "hex_x" in robot.names else None}
 
 
 def overhead(method: str, steps: int, sample: int = 10) -> None:
@@ -190,8 +193,9 @@ def main() -> None:
         for name in args.configs:
             r = measure(method, args.steps, CONFIGS[name])
             base = base or r
-            extra = f"  IPOPT fallbacks {r['fallbacks']}" if CONFIGS[name].get("solver") == "rti" else ""
+            extra = f"  IPOPT fallbacks {r['fallbacks']}" if r["rti"] else ""
             extra += f"  s_end {r['s_end']:.4f} m" if r["s_end"] is not None else ""
+            extra += f"  hex_x_end {r['hex_x_end']:+.5f} m" if r["hex_x_end"] is not None else ""
             share = f"{r['function_share']:.0%}" if r["function_share"] else "-"  # (IPOPT's timing statistics only)
             print(f"  {name:<28} median {r['median']:7.1f} ms ({r['median'] / base['median']:.2f}x)  p95 {r['p95']:7.1f} ms"
                   f"  iters {r['iterations']:4.0f} ({r['ms_per_iteration']:.1f} ms each, {share} in"
