@@ -70,9 +70,9 @@ class MPPOSettings:
     tol: float = 1e-5  # IPOPT's (overall, scaled) tolerance; 1e-6: ~15 iterations a step instead of ~11 (docs/performance.md)
     constr_viol_tol: float = 1e-6  # IPOPT's tolerance on the constraints: servo residual in mm, dynamics / max effort
     max_iter: int = 200  # IPOPT iterations per step
-    max_step_time: float = 30.0  # [s] wall time per step
+    max_step_time: float = 30.0  # [s] IPOPT's CPU time per step (CPU: independent of the machine's load)
     cold_max_iter: int = 3000  # IPOPT iterations for a cold start (the first step, retries)
-    cold_max_time: float = 300.0  # [s] wall time for a cold start
+    cold_max_time: float = 300.0  # [s] IPOPT's CPU time for a cold start
     shift: str = "insert"  # warm start's new interval: "insert" before the horizon's ending | "repeat" the last one
     # | "extend" (the repeated one moved on, on the path); see HorizonNLP.shift
     warm_mu_strategy: str = "monotone"  # IPOPT's barrier update on warm starts: "adaptive" | "monotone" (docs/performance.md)
@@ -104,9 +104,9 @@ class SMPPOSettings(MPPOSettings):
     #                                       the holding power at the current pose / feed_max
     max_duration: float = 90.0  # [s] the run stops (and says so) if the path is not done by then;
     #                             default: twice the longer of the reference duration and L / feed_max
-    max_step_time: float = 5.0  # [s] wall time per step (a step that stalls falls back, as in C)
+    max_step_time: float = 5.0  # [s] IPOPT's CPU time per step (a step that stalls falls back, as in C)
     stall_time: float = 3.0  # [s] a feed below 1 mm/s this long, short of the path's end, stops the run
-    cold_max_time: float = 30.0  # [s] a cold retry's wall time (a stalling step was seen to take minutes)
+    cold_max_time: float = 30.0  # [s] a cold retry's CPU time (a stalling step was seen to take minutes)
     # D's own defaults for these two, unless [methods.mppo] sets either or [methods.smppo] sets them:
     # Newton steps applied once the constraints are met, no stationarity check (D's runs did not
     # drift without it: within 0.11 % of IPOPT's energy in every reference run, at 22 instead of

@@ -495,7 +495,10 @@ class IpoptSolver:
         s = nlp.settings
         self.base = {
             "print_level": 0, "sb": "yes", "tol": s.tol, "constr_viol_tol": s.constr_viol_tol, "max_iter": s.max_iter,
-            "max_wall_time": s.max_step_time, "mu_strategy": "adaptive",
+            # the time caps in CPU time, not wall time: a step's result then does not depend on what
+            # else shares the cores (seen: D under 2.5x overload, one warm solve over 5 s of wall time,
+            # its cold retry, and the run ended elsewhere, E 802.8 against 638.9 J)
+            "max_cpu_time": s.max_step_time, "mu_strategy": "adaptive",
             "bound_relax_factor": 1e-10,  # IPOPT relaxes bounds by 1e-8 by default: results then leave them
             # The constraint block of IPOPT's KKT system regularised at every iteration, not only when IPOPT
             # finds it singular: near the task's end (rest at the boundaries, servo constraints on a held
@@ -522,7 +525,7 @@ class IpoptSolver:
                              "mu_strategy": barrier})
             else:
                 opts.update({"max_iter": self.nlp.settings.cold_max_iter,
-                             "max_wall_time": self.nlp.settings.cold_max_time})
+                             "max_cpu_time": self.nlp.settings.cold_max_time})
             opts.update(self.options)
             problem = {"x": self.nlp.x, "p": self.nlp.p, "f": self.nlp.f, "g": self.nlp.g}
             # inputs_check off: CasADi counts fixed variables (lbx = ubx: rest, sMPPO's end) as equality
@@ -725,7 +728,7 @@ def mppo_offline(robot: Robot, drives: DriveModel, path, timing, q0: np.ndarray,
     references = path.position(timing.s(full.collocation_times(0.0).ravel())).reshape(steps, d, 2)
     p = full.parameters(x0, references, -1.0, -np.asarray(robot.gravity(q0)).ravel())
     lbx, ubx = full.bounds(0.0, timing.duration + settings.rest_after)
-    solver = IpoptSolver(full, {"max_iter": settings.cold_max_iter, "max_wall_time": settings.cold_max_time})
+    solver = IpoptSolver(full, {"max_iter": settings.cold_max_iter, "max_cpu_time": settings.cold_max_time})
     with trap() as ctrl_c, ctrl_c.abortable():
         sol = solver.solve(guess, p, lbx, ubx)
     if ctrl_c.requested:  # keep the finished receding-horizon result, and say the offline solve was stopped
