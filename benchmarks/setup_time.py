@@ -1,20 +1,25 @@
 """Set-up time of the horizon NLP's derivatives: derived on one interval and mapped over the
-horizon (``HorizonNLP.structure``, the default) against derived from the whole horizon's f and g
-(``structure=None``, as before), and what one call of each costs afterwards.
+horizon (``HorizonNLP.structure``, the default), compiled (``derivatives = "compiled"``, the
+default) or interpreted, against derived from the whole horizon's f and g (``structure=None``,
+as before), and what one call of each costs afterwards.
 
 usage: python benchmarks/setup_time.py [--calls K] [--flat]
 
 For C (5 and 3 joints) and D on the reference scenario (N_h = 65, n_c = 4): the seconds to build
 ``HorizonNLP.derivatives``, the median of K calls (default 30) of ``grad_f``, ``jac_g`` and
 ``hess_lag`` at one random point (through CasADi's buffers, as IPOPT and the real-time iterations
-call them), and with ``--flat`` the same for the whole-horizon derivatives and the largest
-difference between the two (they are the same functions: test_mppo.py checks them against
+call them), and the largest difference to the first row's.  Rows: ``interpreted`` (CasADi's
+interpreter), ``compiled`` (C code, compiled into an empty cache folder: the set-up includes the
+compiler's time), ``cached`` (the same, loaded from the cache), and with ``--flat`` the
+whole-horizon derivatives (they are the same functions: test_mppo.py checks them against
 CasADi's own).  Wall times on a shared machine: compare rows of one run.
 """
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
+import tempfile
 import time
 
 import numpy as np
@@ -50,22 +55,24 @@ def main() -> None:
     args = parser.parse_args()
     sc = poseopt.load_scenario("paper")
     three = sc.reduced_robot
-    cases = [("C", lambda: build_horizon_nlp(sc.robot, sc.drives, sc.mppo)),
-             ("C 3-joint", lambda: build_horizon_nlp(three, sc.drives_for(three), sc.mppo)),
-             ("D", lambda: build_horizon_nlp(sc.robot, sc.drives, sc.smppo, sc.path))]
+    cases = [("C", lambda **kw: build_horizon_nlp(sc.robot, sc.drives, dataclasses.replace(sc.mppo, **kw))),
+             ("C 3-joint", lambda **kw: build_horizon_nlp(three, sc.drives_for(three), dataclasses.replace(sc.mppo, **kw))),
+             ("D", lambda **kw: build_horizon_nlp(sc.robot, sc.drives, dataclasses.replace(sc.smppo, **kw), sc.path))]
     print(f"{'method':10s} {'derivatives':12s} {'set-up':>8s} {'grad_f':>9s} {'jac_g':>9s} {'hess_lag':>9s}  difference")
+    os.environ["POSEOPT_CACHE"] = tempfile.mkdtemp(prefix="poseopt-cache-")  # empty: the first build compiles
     for label, build in cases:
-        nlp = build()
-        setup, times, values = measure(nlp, args.calls, np.random.default_rng(0))
-        print(f"{label:10s} {'interval':12s} {setup:7.2f}s " + " ".join(f"{times[k]:7.2f}ms" for k in times), flush=True)
+        rows = [("interpreted", build(derivatives="interpreted")), ("compiled", build()), ("cached", build())]
         if args.flat:
-            flat = dataclasses.replace(nlp, structure=None)
-            setup_f, times_f, values_f = measure(flat, args.calls, np.random.default_rng(0))
+            rows.append(("whole", dataclasses.replace(rows[0][1], structure=None)))
+        first = None
+        for name, nlp in rows:
+            setup, times, values = measure(nlp, args.calls, np.random.default_rng(0))
+            first = first or values
             diff = max(float(np.max(np.abs(a - b)) / max(1.0, np.max(np.abs(b))))
-                       for k in values for a, b in zip(values[k], values_f[k]))
-            print(f"{label:10s} {'whole':12s} {setup_f:7.2f}s " + " ".join(f"{times_f[k]:7.2f}ms" for k in times_f)
-                  + f"  {diff:.1e} (relative)", flush=True)
-
+                       for k in values for a, b in zip(values[k], first[k]))
+            how = f" ({nlp.evaluation})" if name != "whole" and nlp.evaluation != name else ""
+            print(f"{label:10s} {name:12s} {setup:7.2f}s " + " ".join(f"{times[k]:7.2f}ms" for k in times)
+                  + f"  {diff:.1e} (relative){how}", flush=True)
 
 if __name__ == "__main__":
     main()

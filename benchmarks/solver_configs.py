@@ -54,6 +54,7 @@ CONFIGS: dict[str, dict] = {
     "mumps-metis": {"solver": "ipopt", "mumps_pivot_order": 5},
     "mumps-qamd": {"solver": "ipopt", "mumps_pivot_order": 6},
     "casadi-derivatives": {"solver": "ipopt", "own_derivatives": False},  # CasADi derives f's and g's derivatives itself (no CSE)
+    "interpreted": {"derivatives": "interpreted"},  # the default, its derivatives interpreted by CasADi, not compiled
     "rti-1": {"solver": "rti", "rti_max_iter": 1, "rti_dual_tol": 0.0},  # real-time iterations: at most 1
     # Newton step a warm step, applied once the constraints are met (the stationarity not checked)
     "rti-2": {"solver": "rti", "rti_max_iter": 2, "rti_dual_tol": 0.0},  # (the last version's default rti)
@@ -65,7 +66,7 @@ CONFIGS: dict[str, dict] = {
 
 
 SETTINGS = ("shift", "warm_mu_strategy", "warm_mu_init", "kkt_regularization", "tol", "constr_viol_tol",
-            "solver", "rti_max_iter", "rti_dual_tol")  # keys of a configuration that are MPPO settings, not IPOPT options
+            "solver", "rti_max_iter", "rti_dual_tol", "derivatives")  # keys of a configuration that are MPPO settings, not IPOPT options
 
 
 def setup(method: str, options: dict):

@@ -72,7 +72,7 @@ def test_nlp_derivatives_match_finite_differences(short, rng):
     ("mppo", "collocated", 3), ("mppo", "paper", 3), ("mppo", "collocated", 1), ("smppo", "collocated", 3)])
 def test_the_solvers_derivative_functions_match_casadis_own(short, rng, method, formulation, horizon):
     """HorizonNLP.derivatives (one interval's derivatives mapped over the horizon, handed to IPOPT
-    and the real-time iterations) against CasADi's derivatives of the whole horizon's plain f and
+    and the real-time iterations; and g as they evaluate it) against CasADi's derivatives of the whole horizon's plain f and
     g, and the Hessian's symmetry of the Lagrangian's curvature: the upper triangle mirrored must
     equal the full Hessian.  Random x, p and multipliers, so every coupling between intervals (the
     start state, the last control in the smoothing term, u_prev scaled) and the terminal cost count."""
@@ -96,6 +96,7 @@ def test_the_solvers_derivative_functions_match_casadis_own(short, rng, method, 
     fns = nlp.derivatives
     f1, grad1 = (np.asarray(ca.DM(v).full()) for v in fns["grad_f"](x, p))
     g1, jac1 = (np.asarray(ca.DM(v).full()) for v in fns["jac_g"](x, p))
+    assert np.allclose(np.asarray(nlp.constraints(x, p)), g0, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(g0).max()))
     upper = np.asarray(ca.DM(fns["hess_lag"](x, p, lam_f, lam_g)).full())
     assert np.allclose(upper, np.triu(upper))  # the upper triangle only, as IPOPT's interface expects
     hess1 = upper + upper.T - np.diag(np.diag(upper))
@@ -107,6 +108,47 @@ def test_the_solvers_derivative_functions_match_casadis_own(short, rng, method, 
     if horizon > 1:
         per, u_last = nlp.per_interval, nlp.d * nlp.nx + (nlp.n_torques - 1) * nlp.nu
         assert np.abs(hess0[u_last:per, per + nlp.d * nlp.nx:per + nlp.d * nlp.nx + nlp.nu]).max() > 0.0
+
+
+@pytest.mark.parametrize("method", ["mppo", "smppo"])
+def test_compiled_derivatives_equal_the_interpreted_ones_bit_for_bit(short, rng, tmp_path, monkeypatch, method):
+    """derivatives = "compiled" (one interval's functions as C code, methods/compiled.py) against
+    "interpreted" (CasADi's interpreter): the same operations in the same order, so the same
+    doubles, not just close ones; a second NLP loads the library from the cache folder instead
+    of compiling; and without a C compiler the NLP is interpreted and says why."""
+    monkeypatch.setenv("POSEOPT_CACHE", str(tmp_path / "cache"))
+    robot = short.robot
+
+    def nlp_with(derivatives: str):
+        if method == "smppo":
+            settings = dataclasses.replace(short.smppo, **{**SETTINGS, "horizon": 3, "derivatives": derivatives})
+            return build_horizon_nlp(robot, short.drives_for(robot), settings, short.path)
+        settings = dataclasses.replace(short.mppo, horizon=3, derivatives=derivatives)
+        return build_horizon_nlp(robot, short.drives_for(robot), settings)
+
+    compiled, interpreted = nlp_with("compiled"), nlp_with("interpreted")
+    assert compiled.evaluation == "compiled" and interpreted.evaluation == "interpreted"
+    assert len(list((tmp_path / "cache").glob("*.so"))) == 1
+    lbx, ubx = compiled.bounds(0.0, 1e9)
+    for _ in range(3):
+        x = rng.uniform(np.maximum(lbx, -1.0), np.minimum(ubx, 1.0))
+        p, lam_g = rng.uniform(-1.0, 1.0, compiled.p.numel()), rng.uniform(-1.0, 1.0, compiled.g.numel())
+        for name, args in (("g", (x, p)), ("grad_f", (x, p)), ("jac_g", (x, p)), ("hess_lag", (x, p, 0.7, lam_g))):
+            ours, theirs = ((nlp.constraints if name == "g" else nlp.derivatives[name])(*args)
+                            for nlp in (compiled, interpreted))
+            for a, b in zip(*((v,) if isinstance(v, ca.DM) else v for v in (ours, theirs))):
+                assert a.sparsity() == b.sparsity()
+                assert np.array_equal(np.asarray(a.nonzeros()), np.asarray(b.nonzeros()))
+                assert np.abs(np.asarray(b.nonzeros())).max() > 0.0
+    assert nlp_with("compiled").evaluation == "cached"
+    monkeypatch.setenv("PATH", str(tmp_path / "empty"))  # no cc, no gcc
+    monkeypatch.delenv("CC", raising=False)
+    monkeypatch.setenv("POSEOPT_CACHE", str(tmp_path / "other"))
+    fallback = nlp_with("compiled")
+    assert fallback.evaluation == "interpreted (no C compiler found (cc, gcc or $CC))"
+    x = rng.uniform(np.maximum(lbx, -1.0), np.minimum(ubx, 1.0))
+    assert np.array_equal(np.asarray(fallback.derivatives["jac_g"](x, p)[1].nonzeros()),
+                          np.asarray(interpreted.derivatives["jac_g"](x, p)[1].nonzeros()))
 
 
 def test_every_step_converged(collocated, paper_form):

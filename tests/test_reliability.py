@@ -117,7 +117,10 @@ def test_ctrl_c_during_ik_keeps_the_samples_done(short_scenario, tmp_path, monke
 def test_sigint_to_a_running_process(short_scenario, tmp_path):
     """The real thing: a subprocess, SIGINT once its progress bar shows three steps done."""
     out = tmp_path / "c"
-    code, err = _sigint_once(["run", str(short_scenario), "--method", "mppo", "--out", str(out)], {"mppo": 3}, 120)
+    # 1,200 steps: still running when the signal comes (the short scenario's 80 steps of a few ms
+    # each were seen to be done before it, the run then interrupted while writing its result)
+    slow = _derived(tmp_path, short_scenario, "[timing]\nduration = 60.0\n")
+    code, err = _sigint_once(["run", str(slow), "--method", "mppo", "--out", str(out)], {"mppo": 3}, 120)
     assert code == 130
     assert "Traceback" not in err and "poseopt: interrupted: mppo: wrote what was done" in err
     s = _summary(out)
@@ -276,8 +279,8 @@ def test_sigint_to_compare_running_methods_side_by_side(short_scenario, tmp_path
     their own) once both running methods show steps done: each keeps what it applied, the table
     says so, nothing later is started, exit code 130, no traceback."""
     out = tmp_path / "out"
-    # C 600 steps, D at most 0.05 m/s: both still running when the signal comes
-    slow = _derived(tmp_path, short_scenario, "[timing]\nduration = 30.0\n[methods.smppo]\nfeed_max = 0.05\n")
+    # C 2,400 steps, D at most 0.02 m/s: both still running when the signal comes
+    slow = _derived(tmp_path, short_scenario, "[timing]\nduration = 120.0\n[methods.smppo]\nfeed_max = 0.02\n")
     code, err = _sigint_once(["compare", str(slow), "--out", str(out), "--jobs", "2"], {"mppo": 2, "smppo": 2}, 180)
     assert code == 130, err
     assert "Traceback" not in err, err

@@ -108,6 +108,8 @@ def _warn_limits(method: str, summary: dict) -> None:
         warn("the path was not done within the run (see max_duration)")
     if summary["max_error_m"] > 1e-6:
         warn(f"the TCP leaves the path by up to {summary['max_error_m']:.3g} m at the samples")
+    if str(summary.get("derivatives", "")).startswith("interpreted ("):  # asked for compiled, not possible
+        warn(f"derivatives {summary['derivatives']}: the same results, each step slower")
 
 
 def _stopped(method: str, summary: dict, folder: Path) -> int | None:

@@ -195,7 +195,7 @@ class HorizonNLP:
         return float(self._cost(w, p))
 
     # ------------------------------------------------------------------ derivatives
-    @cached_property
+    @property
     def derivatives(self) -> dict[str, ca.Function]:
         """The NLP's first and second derivatives as CasADi functions in the form nlpsol takes them
         (``grad_f``: (x, p) -> (f, grad f); ``jac_g``: (x, p) -> (g, dg/dx); ``hess_lag``:
@@ -204,23 +204,41 @@ class HorizonNLP:
         Derived once for one interval and its terminal cost (:attr:`structure`,
         ``methods/structure.py``) and mapped over the horizon, instead of from the whole
         horizon's f and g: the same values (``test_the_solvers_derivative_functions_match_casadis_own``),
-        derived and common subexpressions eliminated on 1/N of the expression graph, and as fast
-        to evaluate.  Measured on the reference horizon (``benchmarks/setup_time.py --flat``):
-        set-up 13.8 -> 0.54 s (C), 28.3 -> 1.1 s (D).
+        derived and common subexpressions eliminated on 1/N of the expression graph.  Measured on
+        the reference horizon (``benchmarks/setup_time.py --flat``): set-up 13.8 -> 0.54 s (C),
+        28.3 -> 1.1 s (D).  With ``derivatives = "compiled"`` (the default) the interval's
+        functions are C code (``methods/compiled.py``): the same values to the last bit, the
+        Jacobian and Hessian 2.4x and 3.8x faster (:attr:`evaluation` says which it is).
         Without a structure (an NLP built elsewhere), from the whole f and g with ``ca.cse``.
         """
+        return {name: fun for name, fun in self._derivatives[0].items() if name != "g"}
+
+    @property
+    def constraints(self) -> ca.Function:
+        """(x, p) -> g, evaluated as :attr:`derivatives` are (compiled where they are)."""
+        return self._derivatives[0]["g"]
+
+    @property
+    def evaluation(self) -> str:
+        """How :attr:`derivatives` are evaluated: "compiled" / "cached" (C code, compiled now or
+        loaded from the cache), "interpreted", or "interpreted (why not compiled)"."""
+        return self._derivatives[1]
+
+    @cached_property
+    def _derivatives(self) -> tuple[dict[str, ca.Function], str]:
         if self.structure is not None:
-            return structured_derivatives(self.structure)
+            return structured_derivatives(self.structure, compiled=self.settings.derivatives == "compiled")
         x, p = self.x, self.p
         f, g = ca.cse(self.f), ca.cse(self.g)
         lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.numel())
         opts = {"cse": True}
         return {
+            "g": ca.Function("nlp_g", [x, p], [g], opts),
             "grad_f": ca.Function("nlp_grad_f", [x, p], [f, ca.gradient(f, x)], opts),
             "jac_g": ca.Function("nlp_jac_g", [x, p], [g, ca.jacobian(g, x)], opts),
             "hess_lag": ca.Function("nlp_hess_l", [x, p, lam_f, lam_g],
                                     [ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0])], opts),
-        }
+        }, "interpreted"
 
     # ------------------------------------------------------------------ per-step data
     def collocation_times(self, t0: float) -> np.ndarray:
@@ -644,6 +662,7 @@ def assemble(nlp: HorizonNLP, run, s_of_t, sd_of_t, method: str, solve_time: flo
         "step_ms": _stats(step_ms),  # wall time of the solved steps
         **({"step_cpu_ms": _stats(1e3 * np.array(run.step_cpu_seconds))} if run.step_cpu_seconds else {}),
         "solver": nlp.settings.solver,  # "ipopt", or "rti": Newton steps on warm steps (IPOPT's where they fall back)
+        "derivatives": nlp.evaluation,  # "compiled"/"cached" (C code), "interpreted", or "interpreted (why not compiled)"
         # (per step: IPOPT's iterations, or with "rti" the Newton steps, plus IPOPT's where it fell back)
         "ipopt_iterations": {"median": float(np.median(run.iterations)), "max": int(max(run.iterations))},
         **({"rti_fallbacks": run.rti_fallbacks, "rti_end_phase_steps": run.rti_end_phase,

@@ -134,7 +134,8 @@ class RealTimeIteration:
     def _functions(nlp: HorizonNLP) -> tuple[ca.Function, ca.Function, ca.Function]:
         """(w, p, lam) -> (grad of the Lagrangian, g, the nonzeros of dg/dw, those of the upper
         triangle of its Hessian), one call a Newton step; and (w, p) -> g.  An MX graph over the
-        NLP's own derivative functions (the ones IPOPT gets), so nothing is derived twice."""
+        NLP's own derivative functions (the ones IPOPT gets), so nothing is derived twice; g is the
+        NLP's own too (compiled where the derivatives are)."""
         d = nlp.derivatives
         x, p = ca.MX.sym("w", nlp.x.numel()), ca.MX.sym("p", nlp.p.numel())
         lam = ca.MX.sym("lam", nlp.g.numel())
@@ -144,7 +145,7 @@ class RealTimeIteration:
         terms = ca.Function("rti_terms", [x, p, lam], [grad_f + ca.mtimes(jac.T, lam), g, jac.nz[:], hess.nz[:]])
         # after a step, for the check: the Lagrangian's gradient and g without the Hessian (C: ~1 of ~3 ms)
         stationarity = ca.Function("rti_stationarity", [x, p, lam], [grad_f + ca.mtimes(jac.T, lam), g])
-        return terms, ca.Function("rti_g", [nlp.x, nlp.p], [nlp.g]), stationarity
+        return terms, nlp.constraints, stationarity
 
     def _kkt_pattern(self) -> tuple[sp.csc_matrix, dict[str, np.ndarray]]:
         """The upper triangle of the KKT matrix as one fixed pattern, and where in its nonzeros the

@@ -60,8 +60,13 @@ def _scatter(targets: np.ndarray, n_out: int) -> ca.DM:
     return ca.DM(sparsity, 1.0)
 
 
-def structured_derivatives(s: IntervalStructure) -> dict[str, ca.Function]:
-    """``grad_f``, ``jac_g``, ``hess_lag`` of the horizon (the signatures nlpsol takes) from ``s``."""
+def structured_derivatives(s: IntervalStructure, compiled: bool = False) -> tuple[dict[str, ca.Function], str]:
+    """``grad_f``, ``jac_g``, ``hess_lag`` of the horizon (the signatures nlpsol takes) and ``g``
+    ((x, p) -> g) from ``s``;
+    and how they are evaluated: "interpreted" (CasADi's SX interpreter, the mapped intervals
+    expanded into one flat algorithm each), or with ``compiled`` the interval's functions as C
+    code (``methods/compiled.py``; "compiled" or "cached", the horizon an MX graph over them),
+    or "interpreted (...why not compiled)"."""
     big_n, nz = s.z_index.shape
     n_x = s.n_x
     z_sym, q_sym = s.interval.sx_in()
@@ -69,6 +74,7 @@ def structured_derivatives(s: IntervalStructure) -> dict[str, ca.Function]:
     m = g_k.numel()
     lam_f, lam_k = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", m)
     opts = {"cse": True}
+    local_g = ca.Function("interval_g", [z_sym, q_sym], [g_k], opts)
     local_grad = ca.Function("interval_grad_f", [z_sym, q_sym], [f_k, ca.gradient(f_k, z_sym)], opts)
     local_jac = ca.Function("interval_jac_g", [z_sym, q_sym], [g_k, ca.jacobian(g_k, z_sym)], opts)
     local_hess = ca.Function("interval_hess_l", [z_sym, q_sym, lam_f, lam_k],
@@ -77,6 +83,17 @@ def structured_derivatives(s: IntervalStructure) -> dict[str, ca.Function]:
     c = ca.cse(s.terminal.call([x_end, q_t])[0])
     end_grad = ca.Function("terminal_grad", [x_end, q_t], [c, ca.gradient(c, x_end)], opts)
     end_hess = ca.Function("terminal_hess", [x_end, q_t, lam_f], [ca.triu(ca.hessian(lam_f * c, x_end)[0])], opts)
+
+    how = "interpreted"
+    if compiled:  # the five as C code; the horizon's functions then an MX graph over them (not expandable)
+        from poseopt.methods.compiled import compile_functions
+
+        built, why = compile_functions([local_g, local_grad, local_jac, local_hess, end_grad, end_hess],
+                                       "poseopt_interval")
+        if built is None:
+            how = f"interpreted ({why})"
+        else:
+            (local_g, local_grad, local_jac, local_hess, end_grad, end_hess), how = built, why
 
     # where each local entry goes in the horizon's (-1: a parameter, dropped)
     z_var = np.where(s.z_index < n_x, s.z_index, -1)  # (N, nz)
@@ -114,10 +131,14 @@ def structured_derivatives(s: IntervalStructure) -> dict[str, ca.Function]:
     hess_all = local_hess.map(big_n)(z, q, ca.repmat(lam_f_mx, 1, big_n), ca.reshape(lam_g_mx, m, big_n))
     hess_end = end_hess(xe, qe, lam_f_mx)
     hess_nz = ca.mtimes(hess_scatter, ca.vertcat(hess_all.nz[:], hess_end.nz[:]))
-    # expanded to SX: the map's N calls inlined, one flat algorithm each (as fast as the whole
-    # horizon's own: C's Jacobian 0.79 ms a call expanded, 1.49 ms as the MX graph; docs/performance.md)
-    return {
-        "grad_f": ca.Function("nlp_grad_f", [x, p], [f, grad]).expand(),
-        "jac_g": ca.Function("nlp_jac_g", [x, p], [ca.vec(g_all), jac]).expand(),
-        "hess_lag": ca.Function("nlp_hess_l", [x, p, lam_f_mx, lam_g_mx], [ca.MX(hess_sparsity, hess_nz)]).expand(),
+    functions = {
+        "g": ca.Function("nlp_g", [x, p], [ca.vec(local_g.map(big_n)(z, q))]),  # (the real-time iterations')
+        "grad_f": ca.Function("nlp_grad_f", [x, p], [f, grad]),
+        "jac_g": ca.Function("nlp_jac_g", [x, p], [ca.vec(g_all), jac]),
+        "hess_lag": ca.Function("nlp_hess_l", [x, p, lam_f_mx, lam_g_mx], [ca.MX(hess_sparsity, hess_nz)]),
     }
+    if how.startswith("interpreted"):
+        # expanded to SX: the map's N calls inlined, one flat algorithm each (as fast as the whole
+        # horizon's own: C's Jacobian 0.79 ms a call expanded, 1.49 ms as the MX graph; docs/performance.md)
+        functions = {name: fun.expand() for name, fun in functions.items()}
+    return functions, how
