@@ -70,7 +70,7 @@ def main() -> None:
             first = first or values
             diff = max(float(np.max(np.abs(a - b)) / max(1.0, np.max(np.abs(b))))
                        for k in values for a, b in zip(values[k], first[k]))
-            how = f" ({nlp.evaluation})" if name != "whole" and nlp.evaluation != name else ""
+            how = f" ({nlp.evaluation})" if nlp.evaluation.startswith("interpreted (") else ""
             print(f"{label:10s} {name:12s} {setup:7.2f}s " + " ".join(f"{times[k]:7.2f}ms" for k in times)
                   + f"  {diff:.1e} (relative){how}", flush=True)
 

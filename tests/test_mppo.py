@@ -140,7 +140,11 @@ def test_compiled_derivatives_equal_the_interpreted_ones_bit_for_bit(short, rng,
                 assert a.sparsity() == b.sparsity()
                 assert np.array_equal(np.asarray(a.nonzeros()), np.asarray(b.nonzeros()))
                 assert np.abs(np.asarray(b.nonzeros())).max() > 0.0
-    assert nlp_with("compiled").evaluation == "cached"
+    def no_compiler(*args, **kwargs):
+        raise AssertionError("compiled again")
+
+    monkeypatch.setattr("poseopt.methods.compiled.subprocess.run", no_compiler)
+    assert nlp_with("compiled").evaluation == "compiled"  # (loaded from the cache: not compiled again)
     monkeypatch.setenv("PATH", str(tmp_path / "empty"))  # no cc, no gcc
     monkeypatch.delenv("CC", raising=False)
     monkeypatch.setenv("POSEOPT_CACHE", str(tmp_path / "other"))

@@ -46,9 +46,10 @@ def compiler() -> str | None:
 
 
 def compile_functions(functions: list[ca.Function], name: str) -> tuple[list[ca.Function] | None, str]:
-    """``functions`` compiled into one library and loaded (the same names, inputs and outputs);
-    and how: "compiled" (just now), "cached" (loaded from the cache folder), or, with None, why
-    not ("no C compiler found", the compiler's first error line, ...)."""
+    """``functions`` compiled into one library (or its copy in the cache folder) and loaded (the
+    same names, inputs and outputs), and "compiled"; or None and why not ("no C compiler found",
+    the compiler's first error line, ...).  (Compiled now or earlier is not said: a result does
+    not depend on it.)"""
     cc = compiler()
     if cc is None:
         return None, "no C compiler found (cc, gcc or $CC)"
@@ -59,7 +60,6 @@ def compile_functions(functions: list[ca.Function], name: str) -> tuple[list[ca.
     digest = hashlib.sha256("\0".join([source, cc, *FLAGS, ca.__version__]).encode()).hexdigest()[:20]
     folder = cache_folder()
     library = folder / f"{name}-{digest}.so"
-    how = "cached"
     if not library.exists():
         try:
             folder.mkdir(parents=True, exist_ok=True)
@@ -74,8 +74,7 @@ def compile_functions(functions: list[ca.Function], name: str) -> tuple[list[ca.
                 os.replace(built, library)  # (atomic: a run beside this one sees the whole file or none)
         except (OSError, subprocess.SubprocessError) as err:
             return None, f"could not compile in {folder}: {err}"
-        how = "compiled"
     try:
-        return [ca.external(fun.name(), str(library)) for fun in functions], how
+        return [ca.external(fun.name(), str(library)) for fun in functions], "compiled"
     except RuntimeError as err:
         return None, f"could not load {library}: {str(err).splitlines()[0]}"

@@ -220,8 +220,8 @@ class HorizonNLP:
 
     @property
     def evaluation(self) -> str:
-        """How :attr:`derivatives` are evaluated: "compiled" / "cached" (C code, compiled now or
-        loaded from the cache), "interpreted", or "interpreted (why not compiled)"."""
+        """How :attr:`derivatives` are evaluated: "compiled" (C code, compiled now or loaded from
+        the cache), "interpreted", or "interpreted (why not compiled)"."""
         return self._derivatives[1]
 
     @cached_property
@@ -662,7 +662,7 @@ def assemble(nlp: HorizonNLP, run, s_of_t, sd_of_t, method: str, solve_time: flo
         "step_ms": _stats(step_ms),  # wall time of the solved steps
         **({"step_cpu_ms": _stats(1e3 * np.array(run.step_cpu_seconds))} if run.step_cpu_seconds else {}),
         "solver": nlp.settings.solver,  # "ipopt", or "rti": Newton steps on warm steps (IPOPT's where they fall back)
-        "derivatives": nlp.evaluation,  # "compiled"/"cached" (C code), "interpreted", or "interpreted (why not compiled)"
+        "derivatives": nlp.evaluation,  # "compiled" (C code), "interpreted", or "interpreted (why not compiled)"
         # (per step: IPOPT's iterations, or with "rti" the Newton steps, plus IPOPT's where it fell back)
         "ipopt_iterations": {"median": float(np.median(run.iterations)), "max": int(max(run.iterations))},
         **({"rti_fallbacks": run.rti_fallbacks, "rti_end_phase_steps": run.rti_end_phase,

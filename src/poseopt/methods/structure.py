@@ -65,7 +65,7 @@ def structured_derivatives(s: IntervalStructure, compiled: bool = False) -> tupl
     ((x, p) -> g) from ``s``;
     and how they are evaluated: "interpreted" (CasADi's SX interpreter, the mapped intervals
     expanded into one flat algorithm each), or with ``compiled`` the interval's functions as C
-    code (``methods/compiled.py``; "compiled" or "cached", the horizon an MX graph over them),
+    code (``methods/compiled.py``; "compiled", the horizon an MX graph over them),
     or "interpreted (...why not compiled)"."""
     big_n, nz = s.z_index.shape
     n_x = s.n_x
