@@ -66,7 +66,7 @@ CONFIGS: dict[str, dict] = {
 
 
 SETTINGS = ("shift", "warm_mu_strategy", "warm_mu_init", "kkt_regularization", "tol", "constr_viol_tol",
-            "solver", "rti_max_iter", "rti_dual_tol", "derivatives")  # keys of a configuration that are MPPO settings, not IPOPT options
+            "solver", "rti_max_iter", "rti_dual_tol", "derivatives", "infeasible_retry_every")  # keys of a configuration that are MPPO settings, not IPOPT options
 
 
 def setup(method: str, options: dict):

@@ -323,6 +323,50 @@ class _TrackedTiming(FixedTiming):
         return super().step(x, t0, u_prev, plan)
 
 
+class _InfeasibleStretch(IpoptSolver):
+    """IPOPT, except that every solve of the chosen steps reports the NLP infeasible."""
+
+    def __init__(self, nlp, task, steps):
+        super().__init__(nlp)
+        self.task, self.steps, self.solved_at = task, set(steps), []
+
+    def solve(self, *args, **kwargs):
+        sol = super().solve(*args, **kwargs)
+        step = round(self.task.current / self.nlp.settings.h)
+        self.solved_at.append(step)
+        if step in self.steps:
+            return dataclasses.replace(sol, status="Infeasible_Problem_Detected", success=False)
+        return sol
+
+
+def test_an_infeasible_stretch_is_solved_again_only_every_few_steps(short):
+    """infeasible_retry_every = 4: after a step found infeasible while a fallback plan is applied,
+    the loop applies the plan's next intervals unsolved and solves again at every 4th of them, or
+    sooner where the plan (8 intervals here) would run short.  Steps 4-7 infeasible: solved at 4
+    (warm, then cold), not at 5 and 6, at 7 (the plan's margin), at 8 (feasible again); with 1,
+    at every step -- and both runs apply the same intervals."""
+    robot = short.robot
+    x0 = np.concatenate([start_pose(short, robot), np.zeros(robot.n)])
+    runs, solved = [], []
+    for every in (1, 4):
+        nlp = build_horizon_nlp(robot, short.drives_for(robot),
+                                dataclasses.replace(short.mppo, infeasible_retry_every=every))
+        task = _TrackedTiming(nlp, short.path, short.timing)
+        task.max_steps = 12
+        solver = _InfeasibleStretch(nlp, task, range(4, 8))
+        runs.append(run_receding(nlp, solver, task, x0))
+        solved.append(sorted(set(solver.solved_at)))
+    every_step, waiting = runs
+    assert every_step.fallback_steps == waiting.fallback_steps == [4, 5, 6, 7]
+    assert every_step.unconverged_steps == waiting.unconverged_steps == []
+    assert (every_step.infeasible_waited, waiting.infeasible_waited) == (0, 2)
+    assert solved == [list(range(12)), [0, 1, 2, 3, 4, 7, 8, 9, 10, 11]]
+    assert (every_step.status["Infeasible_Problem_Detected"], waiting.status["Infeasible_Problem_Detected"]) == (4, 2)
+    assert np.array_equal(np.array(every_step.states), np.array(waiting.states))
+    for before, after in zip(waiting.states[:-1], waiting.states[1:]):  # applied intervals join up
+        assert np.allclose(before[-1], after[0])
+
+
 def test_rest_at_the_end_is_required_later_where_it_is_infeasible(short):
     """'Stop it by T where the limits allow, otherwise let it settle': the loop moves the rest
     requirement later (a quarter horizon at a time) instead of falling back, and says so."""

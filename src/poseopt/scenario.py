@@ -86,6 +86,8 @@ class MPPOSettings:
     # as scaled for IPOPT; but for the horizon's last 8 intervals; 0: the constraints alone decide)
     end_phase_start: str = "best"  # the end phase's first step: "best" of its warm and a cold solve | "warm" only
     end_phase: str = "follow"  # after it: "follow" its plan (the whole rest of the task) | "resolve" every step
+    infeasible_retry_every: int = 4  # [steps] after a step found infeasible while a fallback plan is
+    # applied, solve again only every this many steps (1: every step); the plan's intervals meanwhile
     derivatives: str = "compiled"  # the NLP's derivatives: "compiled" (one interval's as C code, where a C
     # compiler is found, else interpreted; methods/compiled.py) | "interpreted" (CasADi's interpreter); the same values
 
@@ -188,6 +190,7 @@ def _mppo_settings(c: _Table, m: MPPOSettings, cls: type = MPPOSettings, **extra
         end_phase_start=c.string("end_phase_start", m.end_phase_start, choices=("best", "warm")),
         end_phase=c.string("end_phase", m.end_phase, choices=("follow", "resolve")),
         derivatives=c.string("derivatives", m.derivatives, choices=("compiled", "interpreted")),
+        infeasible_retry_every=c.integer("infeasible_retry_every", m.infeasible_retry_every, ge=1, le=1000),
         **extra,
     )
 

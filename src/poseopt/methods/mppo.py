@@ -677,6 +677,7 @@ def assemble(nlp: HorizonNLP, run, s_of_t, sd_of_t, method: str, solve_time: flo
         "retried_steps": run.retried,
         "barrier_retried_steps": run.barrier_retried,  # warm solves redone with IPOPT's adaptive barrier update
         "fallback_cold_starts": run.fallback_cold_starts,  # steps after a fallback, started cold only
+        "infeasible_waited_steps": run.infeasible_waited,  # fallback steps unsolved after an infeasible one
         "rest_relaxed": run.rest_relaxed,  # times rest after the path was required later to stay feasible
         "fallback_steps": run.fallback_steps,
         "unconverged_steps": run.unconverged_steps,

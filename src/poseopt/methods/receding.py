@@ -12,7 +12,12 @@ plan only the leading intervals that meet the constraints: ``Solution.feasible_i
 fallback plan, each step is solved from a cold start only: the warm start would be the same
 plan that just failed, shifted once more (on the 3-joint reference, where 65 steps at the corner
 P2 are infeasible, those warm solves took 3-5 s each to fail -- 200 monotone iterations and an
-adaptive redo -- where the cold start detects the infeasibility in 0.5 s).  Where no converged plan is
+adaptive redo -- where the cold start detects the infeasibility in 0.5 s).  And once such a step
+was found infeasible, the loop solves again only at every ``infeasible_retry_every``-th step
+(default 4; sooner where the plan's feasible intervals would run short), applying the plan's
+next intervals meanwhile: a hard stretch stays infeasible for a while (on the 3-joint reference,
+64 steps at P2), and each of those cold starts took ~0.5 s to say so (that run: 46 -> 27 s of
+CPU, the same energy to the last digit shown, docs/performance.md).  Where no converged plan is
 left to fall back on, the best solution found is applied and the step flagged as unconverged.
 The end phase -- from the first step whose bounds require rest within the horizon -- begins
 with two solves (``end_phase_start = "best"``): the warm start, and a cold start from the IK
@@ -57,6 +62,7 @@ from poseopt.progress import progress
 if TYPE_CHECKING:  # the loop runs over any horizon NLP and solver with this interface
     from poseopt.methods.mppo import HorizonNLP, IpoptSolver, Solution
 
+INFEASIBLE = "Infeasible_Problem_Detected"  # IPOPT's status for an NLP it found (locally) infeasible
 REST_SPEED = 1e-6  # [m/s], [rad/s]: every joint slower than this counts as at rest
 
 
@@ -92,6 +98,7 @@ class RecedingResult:
     end_checked: int = 0  # solver "rti": Newton-step plans converged by IPOPT before they fixed the end (sMPPO)
     end_phase_seconds: dict = field(default_factory=dict)  # [s] the end phase's solves: its first step's, all
     end_phase_followed: int = 0  # end_phase "follow": steps that applied the end phase's plan without a solve
+    infeasible_waited: int = 0  # steps that applied a fallback plan unsolved, after an infeasible step (infeasible_retry_every)
 
 
 def ik_states(nlp: HorizonNLP, terms: IKTerms, x0: np.ndarray, references: np.ndarray,
@@ -271,6 +278,7 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
     path_end: float | None = None  # when the path was done
     following = False  # end_phase "follow": the converged end-phase plan in `previous` is applied as it is
     end_phase_from = 0  # index in result.step_seconds of the end phase's first step
+    infeasible = False  # the last solve found its NLP infeasible (see waiting, below)
 
     def warm_plan(plan: Solution, shifts: int, keep: int, t0: float) -> np.ndarray:
         """``plan`` shifted to the current step, its new last interval as ``shift`` asks."""
@@ -285,6 +293,11 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
                 break
             t0 = step * h
             following = following and offset + 1 < _feasible(previous, big_n)  # end_phase "follow": its plan, unsolved
+            # after a step found infeasible while a fallback plan is applied: the next solve a few steps later
+            # (a hard stretch stays infeasible for a while; each cold start takes ~0.5 s to say so), as long as
+            # the plan has intervals to spare
+            waiting = (infeasible and offset % settings.infeasible_retry_every != 0
+                       and offset + 1 + settings.infeasible_retry_every < _feasible(previous, big_n))
             keep = nlp.kept_end(previous.x) if previous is not None else 0  # the same for plan and multipliers
             # the warm start (none while following: the task's end time is fixed then, no plan decides anything)
             plan = warm_plan(previous, offset + 1, keep, t0) if previous is not None and not following else None
@@ -307,6 +320,10 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
             if following:
                 offset += 1
                 result.end_phase_followed += 1
+            elif waiting:  # the fallback plan's next interval, unsolved
+                offset += 1
+                result.fallback_steps.append(step)
+                result.infeasible_waited += 1
             else:
                 cold: Solution | None = None  # this step's solve from the cold guess, if it made one after a warm start
                 with ctrl_c.abortable():
@@ -349,6 +366,7 @@ def run_receding(nlp: HorizonNLP, solver: IpoptSolver, task: HorizonTask, x0: np
                 result.iterations.append(sol.iterations)
                 result.barrier_retried += int(sol.barrier_retried)
                 result.status[sol.status] += 1
+                infeasible = sol.status == INFEASIBLE
                 if sol.success:
                     previous, offset = sol, 0
                 elif previous is not None and offset + 1 < _feasible(previous, big_n):  # the previous plan's next interval
