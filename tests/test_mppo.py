@@ -10,6 +10,7 @@ from scipy.integrate import solve_ivp
 
 import poseopt
 from poseopt.feasibility import start_pose
+from poseopt.methods import compiled as compiled_module
 from poseopt.methods.collocation import Collocation
 from poseopt.methods.mppo import COST_SCALE, IpoptSolver, build_horizon_nlp
 from poseopt.methods.receding import FixedTiming, holding_torques, run_receding
@@ -115,7 +116,7 @@ def test_compiled_derivatives_equal_the_interpreted_ones_bit_for_bit(short, rng,
     """derivatives = "compiled" (one interval's functions as C code, methods/compiled.py) against
     "interpreted" (CasADi's interpreter): the same operations in the same order, so the same
     doubles, not just close ones; a second NLP loads the library from the cache folder instead
-    of compiling; and without a C compiler the NLP is interpreted and says why."""
+    of compiling; and with a failing C compiler, or none, the NLP is interpreted and says why."""
     monkeypatch.setenv("POSEOPT_CACHE", str(tmp_path / "cache"))
     robot = short.robot
 
@@ -140,11 +141,18 @@ def test_compiled_derivatives_equal_the_interpreted_ones_bit_for_bit(short, rng,
                 assert a.sparsity() == b.sparsity()
                 assert np.array_equal(np.asarray(a.nonzeros()), np.asarray(b.nonzeros()))
                 assert np.abs(np.asarray(b.nonzeros())).max() > 0.0
+
     def no_compiler(*args, **kwargs):
         raise AssertionError("compiled again")
 
-    monkeypatch.setattr("poseopt.methods.compiled.subprocess.run", no_compiler)
+    real_run = compiled_module.subprocess.run
+    monkeypatch.setattr(compiled_module.subprocess, "run", no_compiler)
     assert nlp_with("compiled").evaluation == "compiled"  # (loaded from the cache: not compiled again)
+    monkeypatch.setattr(compiled_module.subprocess, "run", real_run)
+    monkeypatch.setenv("POSEOPT_CACHE", str(tmp_path / "failing"))
+    monkeypatch.setenv("CC", "false")  # a compiler that fails
+    assert nlp_with("compiled").evaluation == "interpreted (false failed: exit code 1)"
+    assert not list((tmp_path / "failing").glob("*.so"))
     monkeypatch.setenv("PATH", str(tmp_path / "empty"))  # no cc, no gcc
     monkeypatch.delenv("CC", raising=False)
     monkeypatch.setenv("POSEOPT_CACHE", str(tmp_path / "other"))
