@@ -114,6 +114,36 @@ def test_ctrl_c_during_ik_keeps_the_samples_done(short_scenario, tmp_path, monke
     assert "interrupted" in capsys.readouterr().err
 
 
+
+@pytest.mark.parametrize("method", ["ik", "mppo"])
+def test_ctrl_c_after_the_run_has_ended_still_writes_it_whole(short_scenario, tmp_path, monkeypatch, capsys,
+                                                               method):
+    """SIGINT while a finished run is evaluated (its loop done, nothing written yet): the result is
+    written whole (status ok, every sample), no figures, exit 130 -- before, that second lost the
+    run ("interrupted before anything was finished").  And a SIGINT during the set-up, before any
+    loop, still stops at once."""
+    real = api.evaluate
+
+    def evaluate(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGINT)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(api, "evaluate", evaluate)
+    out = tmp_path / "done"
+    assert main(["run", str(short_scenario), "--method", method, "--out", str(out)]) == 130
+    s = _summary(out)
+    assert s["status"] == "ok" and s["duration_s"] >= 4.0 and _rows(out) == s["samples"]
+    assert not list(out.glob("*.png"))
+    assert f"poseopt: interrupted: {method}: the run was done; wrote it whole" in capsys.readouterr().err
+
+    def check(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGINT)
+
+    monkeypatch.setattr(api, "check", check)
+    assert main(["run", str(short_scenario), "--method", method, "--out", str(tmp_path / "early")]) == 130
+    assert not (tmp_path / "early").exists()
+    assert "interrupted before anything was finished" in capsys.readouterr().err
+
 def test_sigint_to_a_running_process(short_scenario, tmp_path):
     """The real thing: a subprocess, SIGINT once its progress bar shows three steps done."""
     out = tmp_path / "c"

@@ -12,7 +12,7 @@ from pathlib import Path
 from poseopt import __version__, api
 from poseopt.errors import PoseoptError, SolverError
 from poseopt.feasibility import check_reachable, check_speed, tcp_acceleration_warning
-from poseopt.interrupt import is_wrapped_interrupt
+from poseopt.interrupt import deferred, is_wrapped_interrupt
 from poseopt.methods import METHODS
 from poseopt.methods.rti import RTI_STATUS
 from poseopt.parallel import run_side_by_side
@@ -124,6 +124,14 @@ def _stopped(method: str, summary: dict, folder: Path) -> int | None:
     return None
 
 
+def _interrupted_after(method: str, summary: dict, folder: Path) -> int:
+    """Ctrl-C after the method's run had ended (while its result was assembled and written): one
+    line, exit code 130; the result is whole, its figures not drawn."""
+    print(f"poseopt: interrupted: {method}: the run was done; wrote it whole (status \"{summary['status']}\") "
+          f"to {folder}, no figures", file=sys.stderr)
+    return 130
+
+
 def _warn_path(scenario, methods) -> None:
     """The task's own limits, said once before solving (see feasibility.tcp_acceleration_warning)."""
     if any(METHODS[m].robot == "full" and METHODS[m].timing == "reference" for m in methods):
@@ -135,11 +143,14 @@ def _warn_path(scenario, methods) -> None:
 def _run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     _warn_path(scenario, [args.method])
-    result = api.run(scenario, args.method, horizon=args.horizon)
-    folder = write_result(result, args.out)
+    with deferred() as late:  # Ctrl-C once the method's loop has ended: its result is still written whole
+        result = api.run(scenario, args.method, horizon=args.horizon)
+        folder = write_result(result, args.out)
     s = result.summary()
     if (code := _stopped(args.method, s, folder)) is not None:
         return code
+    if late.requested:
+        return _interrupted_after(args.method, s, folder)
     write_figures([result], folder)
     _warn_limits(args.method, s)
     print(f"{args.method}: energy {s['energy_J']:.1f} J (loss {s['energy_loss_J']:.1f} J, mech {s['energy_mech_J']:.1f} J), "
@@ -201,13 +212,17 @@ def _compare_in_turn(args: argparse.Namespace, scenario, reused: dict) -> tuple[
     for method in METHODS:
         folder = args.out / method
         result = reused.get(method)
+        late = None
         if result is None:
-            result = api.run(scenario, method)
-            write_result(result, folder)
-        if result.summary()["status"] not in UNFINISHED:
+            with deferred() as late:  # (as in run: a finished method is written whole)
+                result = api.run(scenario, method)
+                write_result(result, folder)
+        if result.summary()["status"] not in UNFINISHED and not (late and late.requested):
             write_figures([result], folder)
         if (code := _tabled(method, result, folder, results, summaries)) is not None:
             return results, summaries, code
+        if late and late.requested:  # Ctrl-C after its run: tabled, nothing more computed
+            return results, summaries, _interrupted_after(method, result.summary(), folder)
     return results, summaries, 0
 
 

@@ -31,17 +31,18 @@ def _worker(source: str, method: str, folder: str, line: int) -> None:
     os.environ["POSEOPT_PROGRESS_LINE"] = str(line)  # one progress-bar line per running worker
     from poseopt import api
     from poseopt.errors import PoseoptError
-    from poseopt.interrupt import is_wrapped_interrupt
+    from poseopt.interrupt import deferred, is_wrapped_interrupt
     from poseopt.report.figures import write_figures
     from poseopt.report.files import write_result
     from poseopt.scenario import load_scenario
     from poseopt.trajectory import UNFINISHED
 
     try:
-        result = api.run(load_scenario(source), method)
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # what was solved is written whole
-        write_result(result, Path(folder))
-        if result.summary()["status"] not in UNFINISHED:
+        with deferred() as late:  # Ctrl-C once the loop has ended: the result is still written whole
+            result = api.run(load_scenario(source), method)
+            write_result(result, Path(folder))
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # (and its figures, unless Ctrl-C came before them)
+        if result.summary()["status"] not in UNFINISHED and not late.requested:
             write_figures([result], Path(folder))
     except PoseoptError as err:
         print(f"poseopt: error: {method}: {err}", file=sys.stderr)

@@ -750,7 +750,8 @@ def mppo_offline(robot: Robot, drives: DriveModel, path, timing, q0: np.ndarray,
     lbx, ubx = full.bounds(0.0, timing.duration + settings.rest_after)
     solver = IpoptSolver(full, {"max_iter": settings.cold_max_iter, "max_cpu_time": settings.cold_max_time})
     with trap() as ctrl_c, ctrl_c.abortable():
-        sol = solver.solve(guess, p, lbx, ubx)
+        if not ctrl_c.requested:  # (Ctrl-C since the receding loop ended: no offline solve)
+            sol = solver.solve(guess, p, lbx, ubx)
     if ctrl_c.requested:  # keep the finished receding-horizon result, and say the offline solve was stopped
         mpc.info.update({"status": "interrupted", "horizon": "full (interrupted: receding-horizon result)"})
         return mpc
