@@ -1,4 +1,4 @@
-"""CasADi functions as compiled C code (``derivatives = "compiled"``, the default where a C compiler is found).
+"""CasADi functions as compiled C code (``derivatives = "compiled"``, the default; used where a C compiler is found).
 
 CasADi generates C source for a set of functions (``CodeGenerator``); the C compiler (``$CC``,
 else ``cc``) builds it into a shared library, which CasADi loads (``casadi.external``).  The
@@ -10,7 +10,8 @@ interpreter to the last bit (the same operations in the same order; no ``-ffast-
 
 Only small functions are compiled: one interval's derivatives (``methods/structure.py``), a few
 hundred kB of C each, about a second of ``-O1`` each.  (The whole expanded horizon is ~65 times
-that: a first trial's 50 MB C file did not compile in 4 minutes, docs/performance.md.)
+that: issue 6's first trial, JIT of the expanded NLP, made a 50 MB C file gcc did not finish in
+4 minutes, docs/performance.md.)
 
 Compiling is an optimisation, never a requirement: without a compiler, or if it fails, the
 caller gets None and the reason, and the NLP is evaluated by CasADi's interpreter (slower, the

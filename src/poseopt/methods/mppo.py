@@ -208,7 +208,8 @@ class HorizonNLP:
         the reference horizon (``benchmarks/setup_time.py --flat``): set-up 13.8 -> 0.54 s (C),
         28.3 -> 1.1 s (D).  With ``derivatives = "compiled"`` (the default) the interval's
         functions are C code (``methods/compiled.py``): the same values to the last bit, the
-        Jacobian and Hessian 2.4x and 3.8x faster (:attr:`evaluation` says which it is).
+        Jacobian and Hessian 4.6x and 9.5x faster (C, through CasADi's buffers,
+        ``benchmarks/setup_time.py``; :attr:`evaluation` says which it is).
         Without a structure (an NLP built elsewhere), from the whole f and g with ``ca.cse``.
         """
         return {name: fun for name, fun in self._derivatives[0].items() if name != "g"}

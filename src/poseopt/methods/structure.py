@@ -62,8 +62,7 @@ def _scatter(targets: np.ndarray, n_out: int) -> ca.DM:
 
 def structured_derivatives(s: IntervalStructure, compiled: bool = False) -> tuple[dict[str, ca.Function], str]:
     """``grad_f``, ``jac_g``, ``hess_lag`` of the horizon (the signatures nlpsol takes) and ``g``
-    ((x, p) -> g) from ``s``;
-    and how they are evaluated: "interpreted" (CasADi's SX interpreter, the mapped intervals
+    ((x, p) -> g) from ``s``; and how they are evaluated: "interpreted" (CasADi's SX interpreter, the mapped intervals
     expanded into one flat algorithm each), or with ``compiled`` the interval's functions as C
     code (``methods/compiled.py``; "compiled", the horizon an MX graph over them),
     or "interpreted (...why not compiled)"."""
@@ -85,7 +84,7 @@ def structured_derivatives(s: IntervalStructure, compiled: bool = False) -> tupl
     end_hess = ca.Function("terminal_hess", [x_end, q_t, lam_f], [ca.triu(ca.hessian(lam_f * c, x_end)[0])], opts)
 
     how = "interpreted"
-    if compiled:  # the five as C code; the horizon's functions then an MX graph over them (not expandable)
+    if compiled:  # the six as C code; the horizon's functions then an MX graph over them (not expandable)
         from poseopt.methods.compiled import compile_functions
 
         built, why = compile_functions([local_g, local_grad, local_jac, local_hess, end_grad, end_hess],
