@@ -56,6 +56,29 @@ def test_run_writes_the_contract(short_scenario, tmp_path, capsys):
     assert summary["duration_s"] == 4.0 and summary["rmse_m"] < 1e-6
 
 
+def test_without_a_c_compiler_mppo_runs_interpreted_and_says_so(short_scenario, tmp_path, monkeypatch, capsys):
+    """derivatives = "compiled" on a machine without a C compiler: the run is done (interpreted),
+    its summary says so and why, and the CLI warns in one line; with one, the same run's energy
+    is the same to the last digit (the same values, docs/performance.md)."""
+    monkeypatch.setenv("POSEOPT_CACHE", str(tmp_path / "cache"))
+    out = tmp_path / "compiled"
+    assert main(["run", str(short_scenario), "--method", "mppo", "--out", str(out)]) == 0
+    compiled = json.loads((out / "summary.json").read_text())
+    assert compiled["derivatives"] == "compiled"
+    monkeypatch.setenv("PATH", str(tmp_path / "no-compilers-here"))
+    monkeypatch.delenv("CC", raising=False)
+    monkeypatch.setenv("POSEOPT_CACHE", str(tmp_path / "empty-cache"))
+    capsys.readouterr()
+    out = tmp_path / "interpreted"
+    assert main(["run", str(short_scenario), "--method", "mppo", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["derivatives"] == "interpreted (no C compiler found (cc, gcc or $CC))"
+    assert summary["status"] == "ok" and summary["energy_J"] == compiled["energy_J"]
+    err = [line for line in capsys.readouterr().err.splitlines() if "derivatives" in line]
+    assert err == ["warning: mppo: derivatives interpreted (no C compiler found (cc, gcc or $CC)): "
+                   "the same results, each step slower"]
+
+
 def _check_figures(folder: Path, names: tuple[str, ...] = ("fig3_poses", "fig4_states")) -> None:
     for name in names:
         assert (folder / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
