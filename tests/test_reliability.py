@@ -114,7 +114,6 @@ def test_ctrl_c_during_ik_keeps_the_samples_done(short_scenario, tmp_path, monke
     assert "interrupted" in capsys.readouterr().err
 
 
-
 @pytest.mark.parametrize("method", ["ik", "mppo"])
 def test_ctrl_c_after_the_run_has_ended_still_writes_it_whole(short_scenario, tmp_path, monkeypatch, capsys,
                                                                method):
@@ -143,6 +142,7 @@ def test_ctrl_c_after_the_run_has_ended_still_writes_it_whole(short_scenario, tm
     assert main(["run", str(short_scenario), "--method", method, "--out", str(tmp_path / "early")]) == 130
     assert not (tmp_path / "early").exists()
     assert "interrupted before anything was finished" in capsys.readouterr().err
+
 
 def test_sigint_to_a_running_process(short_scenario, tmp_path):
     """The real thing: a subprocess, SIGINT once its progress bar shows three steps done."""
