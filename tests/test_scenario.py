@@ -111,6 +111,8 @@ BAD = {
     "binary csv": (PAPER + '[path]\nwaypoints = "p.csv"\n', b"\x89PNG\r\n\x1a\n\x00\x00", ["p.csv", "binary"]),
     "latin-1 csv": (PAPER + '[path]\nwaypoints = "p.csv"\n', b"x,y\n1.5,0.8\n1.8,0.8\xe9\n", ["p.csv", "UTF-8"]),
     "inf cell": (PAPER + '[path]\nwaypoints = "p.csv"\n', "x,y\n1.5,0.8\ninf,0.8\n", ["p.csv", "line 3", "finite"]),
+    "huge cell": (PAPER + '[path]\nwaypoints = "p.csv"\n', "x,y\n1.5,0.8\n1e300,0.8\n",
+                  ["p.csv", "line 3", "within +-10000 m", "1e+300"]),
     "empty cell": (PAPER + '[path]\nwaypoints = "p.csv"\n', "x,y\n1.5,\n1.8,0.8\n", ["p.csv", "line 2", "non-numeric"]),
     "duration too short for the speed limits": (PAPER + "[timing]\nduration = 2.2\n", None,
                                                 ["timing.duration", "joint speed limits", "duration must be >= 2.5 s"]),

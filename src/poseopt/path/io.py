@@ -10,6 +10,9 @@ import numpy as np
 from poseopt.errors import ScenarioError
 
 
+MAX_COORDINATE = 1e4  # [m] largest |x|, |y| of a waypoint
+
+
 def read_waypoints(path: Path) -> np.ndarray:
     """Read and check a waypoint CSV; every problem is a one-line :class:`ScenarioError`."""
     name = str(path)
@@ -39,6 +42,9 @@ def read_waypoints(path: Path) -> np.ndarray:
             raise ScenarioError(name, f"line {line}", f"non-numeric cell in {','.join(row)!r}") from None
         if not (math.isfinite(x) and math.isfinite(y)):
             raise ScenarioError(name, f"line {line}", "coordinates must be finite numbers (metres)")
+        if max(abs(x), abs(y)) > MAX_COORDINATE:  # (a robot cell is metres; beyond this the path's arithmetic overflows)
+            raise ScenarioError(name, f"line {line}", f"coordinates must be within +-{MAX_COORDINATE:g} m, "
+                                                      f"got ({x:g}, {y:g})")
         if points and (x, y) == points[-1]:
             raise ScenarioError(name, f"line {line}", f"waypoint ({x}, {y}) repeats the one before it")
         points.append((x, y))
