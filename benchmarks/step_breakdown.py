@@ -1,0 +1,107 @@
+"""Where a receding-horizon run's CPU time goes under real-time iterations (the default solver).
+
+usage: python benchmarks/step_breakdown.py [--method mppo|smppo|mppo-3joint] [--steps K] [KEY=VALUE ...]
+
+Runs the first K steps (default: the whole task) of the reference scenario with the default
+settings (KEY=VALUE pairs override MPPO settings, e.g. ``derivatives=interpreted`` or
+``infeasible_retry_every=1``; numbers are read as numbers) and splits the CPU time
+(``time.process_time``) of every solve: warm steps whose Newton steps were applied, warm steps
+that fell back on IPOPT (the Newton steps before it, and IPOPT's solve), and the other solves
+(cold starts, the end phase, infeasible steps), with counts, and the run's energy.  CPU time, so
+another job on the machine changes it little; compare runs of one sitting.
+"""
+from __future__ import annotations
+
+import argparse
+import collections
+import dataclasses
+import time
+
+import numpy as np
+
+import poseopt
+from poseopt.feasibility import start_pose
+from poseopt.methods.mppo import build_horizon_nlp
+from poseopt.methods.receding import FixedTiming, run_receding
+from poseopt.methods.rti import RealTimeIteration
+from poseopt.methods.smppo import ScaledTiming
+
+
+def _value(text: str):
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--method", choices=("mppo", "smppo", "mppo-3joint"), default="mppo")
+    parser.add_argument("--steps", type=int, default=None)
+    parser.add_argument("settings", nargs="*", help="KEY=VALUE MPPO settings")
+    args = parser.parse_args()
+    changes = dict(item.split("=", 1) for item in args.settings)
+    changes = {k: _value(v) for k, v in changes.items()}
+    sc = poseopt.load_scenario("paper")
+    robot = sc.reduced_robot if args.method == "mppo-3joint" else sc.robot
+    x_rest = np.concatenate([start_pose(sc, robot), np.zeros(robot.n)])
+    if args.method == "smppo":
+        nlp = build_horizon_nlp(robot, sc.drives, dataclasses.replace(sc.smppo, **changes), sc.path)
+        task, x0 = ScaledTiming(nlp, sc.path, nlp.settings), np.concatenate([x_rest, [0.0, 0.0]])
+    else:
+        nlp = build_horizon_nlp(robot, sc.drives_for(robot), dataclasses.replace(sc.mppo, **changes))
+        task, x0 = FixedTiming(nlp, sc.path, sc.timing), x_rest
+    if nlp.settings.solver != "rti":
+        raise SystemExit("this breakdown is of real-time iterations (solver = rti)")
+    if args.steps:
+        task.max_steps = args.steps
+    solver = RealTimeIteration(nlp)
+    log: list[dict] = []
+    newton, ipopt, solve = solver.newton, solver._ipopt, solver.solve
+    current: dict = {}
+
+    def timed_newton(*a, **k):
+        started = time.process_time()
+        out = newton(*a, **k)
+        current.update(newton=time.process_time() - started, newton_steps=out[4])
+        return out
+
+    def timed_ipopt(*a):
+        started = time.process_time()
+        out = ipopt(*a)
+        current.update(ipopt=time.process_time() - started, ipopt_iterations=out.iterations)
+        return out
+
+    def timed_solve(*a):
+        current.clear()
+        started = time.process_time()
+        out = solve(*a)
+        log.append(dict(current, total=time.process_time() - started, status=out.status))
+        return out
+
+    solver.newton, solver._ipopt, solver.solve = timed_newton, timed_ipopt, timed_solve
+    started = time.process_time()
+    run = run_receding(nlp, solver, task, x0, label=args.method)
+    total = time.process_time() - started
+    applied = [e for e in log if "newton" in e and "ipopt" not in e]
+    fallen = [e for e in log if "newton" in e and "ipopt" in e]
+    other = [e for e in log if "newton" not in e]
+    print(f"{args.method}, {len(run.states)} steps ({nlp.evaluation} derivatives{', ' + str(changes) if changes else ''}): "
+          f"CPU {total:.1f} s in the loop, E {sum(run.applied_energy):.3f} J")
+    print(f"  Newton steps applied   {len(applied):5d} steps  {sum(e['total'] for e in applied):6.1f} s  "
+          f"median {1e3 * np.median([e['total'] for e in applied]) if applied else 0:.1f} ms, Newton steps a step "
+          f"{dict(sorted(collections.Counter(e['newton_steps'] for e in applied).items()))}")
+    print(f"  fell back on IPOPT     {len(fallen):5d} steps  {sum(e['total'] for e in fallen):6.1f} s  "
+          f"(Newton steps {sum(e['newton'] for e in fallen):.1f} s, IPOPT {sum(e['ipopt'] for e in fallen):.1f} s, "
+          f"median {np.median([e['ipopt_iterations'] for e in fallen]) if fallen else 0:.0f} iterations)")
+    print(f"  other solves           {len(other):5d}        {sum(e['total'] for e in other):6.1f} s  "
+          f"{dict(collections.Counter(e['status'] for e in other))}")
+    print(f"  not solved: {run.end_phase_followed} steps following the end phase's plan, "
+          f"{run.infeasible_waited} waiting after an infeasible step; IPOPT in firm_up etc.: "
+          f"{total - sum(e['total'] for e in log):.1f} s with the loop's own work")
+
+
+if __name__ == "__main__":
+    main()
