@@ -16,7 +16,7 @@ adaptive redo -- where the cold start detects the infeasibility in 0.5 s).  And 
 was found infeasible, the loop solves again only at every ``infeasible_retry_every``-th step
 (default 4; sooner where the plan's feasible intervals would run short), applying the plan's
 next intervals meanwhile: a hard stretch stays infeasible for a while (on the 3-joint reference,
-64 steps at P2), and each of those cold starts took ~0.5 s to say so (that run: 46 -> 27 s of
+64 steps at P2), and each of those cold starts took ~0.5 s to say so (that run: 47 -> 27 s of
 CPU, the same energy to the last digit shown, docs/performance.md).  Where no converged plan is
 left to fall back on, the best solution found is applied and the step flagged as unconverged.
 The end phase -- from the first step whose bounds require rest within the horizon -- begins
