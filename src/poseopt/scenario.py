@@ -98,7 +98,7 @@ class SMPPOSettings(MPPOSettings):
 
     Every MPPO setting applies (``[methods.smppo]`` starts from ``[methods.mppo]``'s values, but
     for ``rti_max_iter`` and ``rti_dual_tol``, whose defaults are D's own unless ``[methods.mppo]``
-    sets either; and the wall-time caps, at most D's), plus:
+    sets either; and the time caps per step, at most D's), plus:
     """
 
     feed_weight: float = 400.0  # [W s^2/m^2] lambda of eq. (6.10), on the feed sd^2 (not s^2)

@@ -179,8 +179,7 @@ class RealTimeIteration:
             return self._ipopt(guess, p, lbx, ubx, lam_x, lam_g)
         started = time.perf_counter()
         w, lam, z_l, z_u, iterations, violation = self.newton(guess, p, lbx, ubx, lam_x, lam_g)
-        dual_tol = self.nlp.settings.rti_dual_tol
-        if np.all(np.isfinite(w)) and self._near(violation) and (not dual_tol or self.dual <= dual_tol):
+        if np.all(np.isfinite(w)) and self._applicable(violation):
             per = self.nlp.constraints_per_interval
             within = violation.reshape(self.nlp.N, per).max(axis=1) <= RTI_FALLBACK_VIOL
             sol = Solution(x=w, lam_x=z_u - z_l, lam_g=lam, status=RTI_STATUS, success=True,
@@ -308,6 +307,12 @@ class RealTimeIteration:
         return bool(applied.max() <= self.nlp.settings.constr_viol_tol and planned.max() <= RTI_HORIZON_VIOL
                     and tail.max() <= RTI_TAIL_VIOL)
 
+    def _applicable(self, violation: np.ndarray) -> bool:
+        """Near enough (:meth:`_near`) and, with ``rti_dual_tol``, stationary enough: the last
+        iterate's Lagrangian gradient (``dual``, set by :meth:`newton`) within it."""
+        dual_tol = self.nlp.settings.rti_dual_tol
+        return self._near(violation) and (not dual_tol or self.dual <= dual_tol)
+
     def newton(self, guess, p, lbx, ubx, lam_x, lam_g, max_iter: int | None = None, until_near: bool = True):
         """Up to ``max_iter`` (default the settings' ``rti_max_iter``) primal-dual Newton steps at
         barrier parameter RTI_MU (module doc), stopping once near enough to apply (``until_near``:
@@ -368,7 +373,7 @@ class RealTimeIteration:
             else:
                 g = self._g(w, p)[0]
             violation = np.abs(g - np.clip(g, self.nlp.lbg, self.nlp.ubg))
-            if until_near and self._near(violation) and (not dual_tol or self.dual <= dual_tol):
+            if until_near and self._applicable(violation):
                 break
         return w, lam, z_l, z_u, iterations, violation
 
