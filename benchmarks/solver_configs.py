@@ -26,6 +26,7 @@ from poseopt.methods.mppo import IpoptSolver, build_horizon_nlp
 from poseopt.methods.receding import FixedTiming, run_receding
 from poseopt.methods.rti import RealTimeIteration
 from poseopt.methods.smppo import ScaledTiming
+from poseopt.scenario import MPPOSettings, SMPPOSettings
 
 CONFIGS: dict[str, dict] = {
     "ipopt": {"solver": "ipopt"},  # every warm step converged by IPOPT: shift "insert"; IPOPT's monotone barrier
@@ -65,22 +66,26 @@ CONFIGS: dict[str, dict] = {
 }
 
 
-SETTINGS = ("shift", "warm_mu_strategy", "warm_mu_init", "kkt_regularization", "tol", "constr_viol_tol",
-            "solver", "rti_max_iter", "rti_dual_tol", "derivatives", "infeasible_retry_every")  # keys of a configuration that are MPPO settings, not IPOPT options
+# keys of a configuration that are MPPO / sMPPO settings, not IPOPT options (tol and constr_viol_tol
+# are both: as settings they reach IPOPT too)
+SETTINGS = frozenset(f.name for f in dataclasses.fields(SMPPOSettings))
+MPPO_SETTINGS = frozenset(f.name for f in dataclasses.fields(MPPOSettings))
 
 
 def setup(method: str, options: dict):
-    """The reference scenario's horizon NLP, task and start state for ``method``, with the
-    configuration's MPPO settings; and the IPOPT options that are left."""
+    """The reference scenario's horizon NLP, task and start state for ``method`` ("mppo",
+    "mppo-3joint" or "smppo"), with the configuration's MPPO settings; and the IPOPT options that
+    are left."""
     sc = poseopt.load_scenario("paper")
     settings = {k: v for k, v in options.items() if k in SETTINGS}
     options = {k: v for k, v in options.items() if k not in SETTINGS}
-    sc = dataclasses.replace(sc, mppo=dataclasses.replace(sc.mppo, **settings),
+    sc = dataclasses.replace(sc, mppo=dataclasses.replace(sc.mppo, **{k: v for k, v in settings.items()
+                                                                      if k in MPPO_SETTINGS}),
                              smppo=dataclasses.replace(sc.smppo, **settings))
-    robot = sc.robot
+    robot = sc.reduced_robot if method == "mppo-3joint" else sc.robot
     q0 = start_pose(sc, robot)
-    if method == "mppo":
-        nlp = build_horizon_nlp(robot, sc.drives, sc.mppo)
+    if method in ("mppo", "mppo-3joint"):
+        nlp = build_horizon_nlp(robot, sc.drives_for(robot), sc.mppo)
         task = FixedTiming(nlp, sc.path, sc.timing)
         x0 = np.concatenate([q0, np.zeros(robot.n)])
     else:

@@ -4,7 +4,7 @@ usage: python benchmarks/step_breakdown.py [--method mppo|smppo|mppo-3joint] [--
 
 Runs the first K steps (default: the whole task) of the reference scenario with the default
 settings (KEY=VALUE pairs override MPPO settings, e.g. ``derivatives=interpreted`` or
-``infeasible_retry_every=1``; numbers are read as numbers) and splits the CPU time
+``infeasible_retry_every=1``, or else are IPOPT options; numbers are read as numbers) and splits the CPU time
 (``time.process_time``) of every solve: warm steps whose Newton steps were applied, warm steps
 that fell back on IPOPT (the Newton steps before it, and IPOPT's solve), and the other solves
 (cold starts, the end phase, infeasible steps), with counts, and the run's energy.  CPU time, so
@@ -14,17 +14,14 @@ from __future__ import annotations
 
 import argparse
 import collections
-import dataclasses
 import time
 
 import numpy as np
 
-import poseopt
-from poseopt.feasibility import start_pose
-from poseopt.methods.mppo import build_horizon_nlp
-from poseopt.methods.receding import FixedTiming, run_receding
+from poseopt.methods.mppo import IpoptSolver
+from poseopt.methods.receding import run_receding
 from poseopt.methods.rti import RealTimeIteration
-from poseopt.methods.smppo import ScaledTiming
+from solver_configs import setup  # (the same reference set-up as the solver benchmark's)
 
 
 def _value(text: str):
@@ -40,24 +37,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--method", choices=("mppo", "smppo", "mppo-3joint"), default="mppo")
     parser.add_argument("--steps", type=int, default=None)
-    parser.add_argument("settings", nargs="*", help="KEY=VALUE MPPO settings")
+    parser.add_argument("settings", nargs="*", help="KEY=VALUE MPPO settings or IPOPT options")
     args = parser.parse_args()
     changes = dict(item.split("=", 1) for item in args.settings)
     changes = {k: _value(v) for k, v in changes.items()}
-    sc = poseopt.load_scenario("paper")
-    robot = sc.reduced_robot if args.method == "mppo-3joint" else sc.robot
-    x_rest = np.concatenate([start_pose(sc, robot), np.zeros(robot.n)])
-    if args.method == "smppo":
-        nlp = build_horizon_nlp(robot, sc.drives, dataclasses.replace(sc.smppo, **changes), sc.path)
-        task, x0 = ScaledTiming(nlp, sc.path, nlp.settings), np.concatenate([x_rest, [0.0, 0.0]])
-    else:
-        nlp = build_horizon_nlp(robot, sc.drives_for(robot), dataclasses.replace(sc.mppo, **changes))
-        task, x0 = FixedTiming(nlp, sc.path, sc.timing), x_rest
+    nlp, task, x0, options = setup(args.method, changes)
     if nlp.settings.solver != "rti":
         raise SystemExit("this breakdown is of real-time iterations (solver = rti)")
     if args.steps:
         task.max_steps = args.steps
-    solver = RealTimeIteration(nlp)
+    solver = RealTimeIteration(nlp, IpoptSolver(nlp, options))
     log: list[dict] = []
     newton, ipopt, solve = solver.newton, solver._ipopt, solver.solve
     current: dict = {}
