@@ -8,6 +8,7 @@ holding loss K_a min g'g over the self-motion at each path point (a 1-D search o
 position with the arm's IK), integrated over the timing law: what a method that only holds poses
 could reach, ignoring the cost of moving between them.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -49,15 +50,20 @@ def main() -> None:
     parser.add_argument("--dt", type=float, default=0.002)
     args = parser.parse_args()
     base = poseopt.load_scenario("paper")
-    base = dataclasses.replace(base, ik=dataclasses.replace(base.ik, dt=args.dt),
-                               energy_ik=dataclasses.replace(base.energy_ik, dt=args.dt))
+    base = dataclasses.replace(
+        base, ik=dataclasses.replace(base.ik, dt=args.dt), energy_ik=dataclasses.replace(base.energy_ik, dt=args.dt)
+    )
     a = poseopt.run(base, "ik").evaluation
-    print(f"dt = {args.dt} s; A: E = {a.energy_J:.1f} J (loss {a.energy_loss_J:.1f}, mech {a.energy_mech_J:.1f}, "
-          f"dV {a.energy_potential_change_J:.1f})")
+    print(
+        f"dt = {args.dt} s; A: E = {a.energy_J:.1f} J (loss {a.energy_loss_J:.1f}, mech {a.energy_mech_J:.1f}, "
+        f"dV {a.energy_potential_change_J:.1f})"
+    )
     for margin in (0.0, base.energy_ik.range_margin):
         bound = static_holding_bound(base, margin)
-        print(f"static holding-loss bound within ranges less {100 * margin:.0f} % margins: {bound:.1f} J "
-              f"= {100 * bound / a.energy_loss_J:.1f} % of A's loss, {100 * bound / a.energy_J:.1f} % of A's E")
+        print(
+            f"static holding-loss bound within ranges less {100 * margin:.0f} % margins: {bound:.1f} J "
+            f"= {100 * bound / a.energy_loss_J:.1f} % of A's loss, {100 * bound / a.energy_J:.1f} % of A's E"
+        )
     defaults = base.energy_ik
     settings = [("defaults", {})]
     settings += [(f"k0={v}", {"k0": v}) for v in (0.0, 0.5, 1.0, 5.0, 20.0)]
@@ -65,16 +71,22 @@ def main() -> None:
     settings += [(f"accel_time={v}", {"accel_time": v}) for v in (0.2, 1.0)]
     settings += [(f"range_margin={v}", {"range_margin": v}) for v in (0.005, 0.05)]
     settings += [(f"alpha={v}", {"alpha": v}) for v in (0.5,)]
-    print(f"{'B setting':<20} {'E J':>8} {'loss J':>8} {'mech J':>8} {'E-dV J':>8} {'B/A':>7} {'(E-dV)/(E-dV)_A':>16} {'time s':>7}  limits")
+    print(
+        f"{'B setting':<20} {'E J':>8} {'loss J':>8} {'mech J':>8} {'E-dV J':>8} {'B/A':>7} "
+        f"{'(E-dV)/(E-dV)_A':>16} {'time s':>7}  limits"
+    )
     for label, change in settings:
         sc = dataclasses.replace(base, energy_ik=dataclasses.replace(defaults, **change))
         started = time.perf_counter()
         r = poseopt.run(sc, "energy-ik")
         ev = r.evaluation
-        print(f"{label:<20} {ev.energy_J:8.1f} {ev.energy_loss_J:8.1f} {ev.energy_mech_J:8.1f} "
-              f"{ev.energy_J - ev.energy_potential_change_J:8.1f} {100 * ev.energy_J / a.energy_J:6.1f}% "
-              f"{100 * (ev.energy_J - ev.energy_potential_change_J) / (a.energy_J - a.energy_potential_change_J):15.1f}% "
-              f"{time.perf_counter() - started:7.1f}  {sorted(ev.limit_violations)}", flush=True)
+        print(
+            f"{label:<20} {ev.energy_J:8.1f} {ev.energy_loss_J:8.1f} {ev.energy_mech_J:8.1f} "
+            f"{ev.energy_J - ev.energy_potential_change_J:8.1f} {100 * ev.energy_J / a.energy_J:6.1f}% "
+            f"{100 * (ev.energy_J - ev.energy_potential_change_J) / (a.energy_J - a.energy_potential_change_J):15.1f}% "
+            f"{time.perf_counter() - started:7.1f}  {sorted(ev.limit_violations)}",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

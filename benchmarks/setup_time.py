@@ -14,6 +14,7 @@ compiler's time), ``cached`` (the same, loaded from the cache), and with ``--fla
 whole-horizon derivatives (they are the same functions: test_mppo.py checks them against
 CasADi's own).  Wall times on a shared machine: compare rows of one run.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -25,8 +26,8 @@ import time
 import numpy as np
 
 import poseopt
-from poseopt.methods.calls import BufferedCall
-from poseopt.methods.mppo import build_horizon_nlp
+from poseopt.ocp.transcription import build_horizon_nlp
+from poseopt.runtime.calls import BufferedCall
 
 
 def measure(nlp, calls: int, rng: np.random.Generator) -> tuple[float, dict[str, float], dict[str, list]]:
@@ -55,10 +56,14 @@ def main() -> None:
     args = parser.parse_args()
     sc = poseopt.load_scenario("paper")
     three = sc.reduced_robot
-    cases = [("C", lambda **kw: build_horizon_nlp(sc.robot, sc.drives, dataclasses.replace(sc.mppo, **kw))),
-             ("C 3-joint", lambda **kw: build_horizon_nlp(three, sc.drives_for(three), dataclasses.replace(sc.mppo, **kw))),
-             ("D", lambda **kw: build_horizon_nlp(sc.robot, sc.drives, dataclasses.replace(sc.smppo, **kw), sc.path))]
-    print(f"{'method':10s} {'derivatives':12s} {'set-up':>8s} {'grad_f':>9s} {'jac_g':>9s} {'hess_lag':>9s}  difference")
+    cases = [
+        ("C", lambda **kw: build_horizon_nlp(sc.robot, sc.drives, dataclasses.replace(sc.mppo, **kw))),
+        ("C 3-joint", lambda **kw: build_horizon_nlp(three, sc.drives_for(three), dataclasses.replace(sc.mppo, **kw))),
+        ("D", lambda **kw: build_horizon_nlp(sc.robot, sc.drives, dataclasses.replace(sc.smppo, **kw), sc.path)),
+    ]
+    print(
+        f"{'method':10s} {'derivatives':12s} {'set-up':>8s} {'grad_f':>9s} {'jac_g':>9s} {'hess_lag':>9s}  difference"
+    )
     os.environ["POSEOPT_CACHE"] = tempfile.mkdtemp(prefix="poseopt-cache-")  # empty: the first build compiles
     for label, build in cases:
         rows = [("interpreted", build(derivatives="interpreted")), ("compiled", build()), ("cached", build())]
@@ -68,11 +73,19 @@ def main() -> None:
         for name, nlp in rows:
             setup, times, values = measure(nlp, args.calls, np.random.default_rng(0))
             first = first or values
-            diff = max(float(np.max(np.abs(a - b)) / max(1.0, np.max(np.abs(b))))
-                       for k in values for a, b in zip(values[k], first[k]))
+            diff = max(
+                float(np.max(np.abs(a - b)) / max(1.0, np.max(np.abs(b))))
+                for k in values
+                for a, b in zip(values[k], first[k])
+            )
             how = f" ({nlp.evaluation})" if nlp.evaluation.startswith("interpreted (") else ""
-            print(f"{label:10s} {name:12s} {setup:7.2f}s " + " ".join(f"{times[k]:7.2f}ms" for k in times)
-                  + f"  {diff:.1e} (relative){how}", flush=True)
+            print(
+                f"{label:10s} {name:12s} {setup:7.2f}s "
+                + " ".join(f"{times[k]:7.2f}ms" for k in times)
+                + f"  {diff:.1e} (relative){how}",
+                flush=True,
+            )
+
 
 if __name__ == "__main__":
     main()

@@ -11,6 +11,7 @@ p95 step time, the energy of the applied steps, and both as ratios to the first 
 settings' defaults: real-time iterations).  Wall times on a shared 2-core machine: compare
 ratios within one run.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -21,21 +22,31 @@ import casadi as ca
 import numpy as np
 
 import poseopt
+from poseopt.config.settings import MPPOSettings, SMPPOSettings
 from poseopt.feasibility import start_pose
-from poseopt.methods.mppo import IpoptSolver, build_horizon_nlp
-from poseopt.methods.receding import FixedTiming, run_receding
-from poseopt.methods.rti import RealTimeIteration
-from poseopt.methods.smppo import ScaledTiming
-from poseopt.scenario import MPPOSettings, SMPPOSettings
+from poseopt.mpc.fixed_timing import FixedTiming
+from poseopt.mpc.loop import run_receding
+from poseopt.mpc.scaled_timing import ScaledTiming
+from poseopt.ocp.transcription import build_horizon_nlp
+from poseopt.solvers.ipopt import IpoptSolver
+from poseopt.solvers.rti import RealTimeIteration
 
 CONFIGS: dict[str, dict] = {
     "ipopt": {"solver": "ipopt"},  # every warm step converged by IPOPT: shift "insert"; IPOPT's monotone barrier
     # from mu 1e-6 on warm starts; tol 1e-5; perturb_always_cd (the default before this version; the
     # configurations below that set "solver": "ipopt" are variations of it)
     "default": {},  # the settings' defaults: real-time iterations, at most 5 Newton steps, rti_dual_tol 1e-4
-    "adaptive-mu": {"solver": "ipopt", "warm_mu_strategy": "adaptive"},  # IPOPT's adaptive barrier update on warm starts
-    "plain": {"solver": "ipopt", "warm_mu_strategy": "adaptive", "kkt_regularization": "as-needed", "tol": 1e-6,
-              "shift": "repeat"},  # as before the speed work
+    "adaptive-mu": {
+        "solver": "ipopt",
+        "warm_mu_strategy": "adaptive",
+    },  # IPOPT's adaptive barrier update on warm starts
+    "plain": {
+        "solver": "ipopt",
+        "warm_mu_strategy": "adaptive",
+        "kkt_regularization": "as-needed",
+        "tol": 1e-6,
+        "shift": "repeat",
+    },  # as before the speed work
     "adaptive-tol1e-6": {"solver": "ipopt", "warm_mu_strategy": "adaptive", "tol": 1e-6},  # with the KKT regularisation
     "tol1e-6": {"solver": "ipopt", "tol": 1e-6},
     "tol1e-4": {"solver": "ipopt", "tol": 1e-4},
@@ -43,25 +54,41 @@ CONFIGS: dict[str, dict] = {
     "mu1e-7": {"solver": "ipopt", "warm_mu_init": 1e-7},
     "acceptable": {"solver": "ipopt", "acceptable_tol": 1e-4, "acceptable_iter": 3},
     "adaptive-probing": {"solver": "ipopt", "warm_mu_strategy": "adaptive", "mu_oracle": "probing"},
-    "repeat-shift": {"solver": "ipopt", "shift": "repeat"},  # the warm start's new interval a copy of the last (before this version)
-    "insert-shift": {"solver": "ipopt", "shift": "insert"},  # a copy inserted before the horizon's last two intervals (the default)
+    "repeat-shift": {
+        "solver": "ipopt",
+        "shift": "repeat",
+    },  # the warm start's new interval a copy of the last (before this version)
+    "insert-shift": {
+        "solver": "ipopt",
+        "shift": "insert",
+    },  # a copy inserted before the horizon's last two intervals (the default)
     "extend-shift": {"solver": "ipopt", "shift": "extend"},  # a scenario setting, not an IPOPT option
     "bound-push1e-6": {"solver": "ipopt", "warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6},
     "no-mumps-scaling": {"solver": "ipopt", "mumps_permuting_scaling": 0, "mumps_scaling": 0},
     "limited-memory": {"solver": "ipopt", "hessian_approximation": "limited-memory"},
-    "mumps-amd": {"solver": "ipopt", "mumps_pivot_order": 0},  # MUMPS's fill-reducing ordering (default 7: automatic choice)
+    "mumps-amd": {
+        "solver": "ipopt",
+        "mumps_pivot_order": 0,
+    },  # MUMPS's fill-reducing ordering (default 7: automatic choice)
     "mumps-amf": {"solver": "ipopt", "mumps_pivot_order": 2},
     "mumps-pord": {"solver": "ipopt", "mumps_pivot_order": 4},
     "mumps-metis": {"solver": "ipopt", "mumps_pivot_order": 5},
     "mumps-qamd": {"solver": "ipopt", "mumps_pivot_order": 6},
-    "casadi-derivatives": {"solver": "ipopt", "own_derivatives": False},  # CasADi derives f's and g's derivatives itself (no CSE)
+    "casadi-derivatives": {
+        "solver": "ipopt",
+        "own_derivatives": False,
+    },  # CasADi derives f's and g's derivatives itself (no CSE)
     "interpreted": {"derivatives": "interpreted"},  # the default, its derivatives interpreted by CasADi, not compiled
     "rti-1": {"solver": "rti", "rti_max_iter": 1, "rti_dual_tol": 0.0},  # real-time iterations: at most 1
     # Newton step a warm step, applied once the constraints are met (the stationarity not checked)
     "rti-2": {"solver": "rti", "rti_max_iter": 2, "rti_dual_tol": 0.0},  # (the last version's default rti)
     "rti-3": {"solver": "rti", "rti_max_iter": 3, "rti_dual_tol": 0.0},
     "rti-5": {"solver": "rti", "rti_max_iter": 5, "rti_dual_tol": 0.0},
-    "rti-dual1e-4": {"solver": "rti", "rti_max_iter": 5, "rti_dual_tol": 1e-4},  # applied once stationary too (the default)
+    "rti-dual1e-4": {
+        "solver": "rti",
+        "rti_max_iter": 5,
+        "rti_dual_tol": 1e-4,
+    },  # applied once stationary too (the default)
     "rti-dual1e-5": {"solver": "rti", "rti_max_iter": 5, "rti_dual_tol": 1e-5},
 }
 
@@ -79,9 +106,11 @@ def setup(method: str, options: dict):
     sc = poseopt.load_scenario("paper")
     settings = {k: v for k, v in options.items() if k in SETTINGS}
     options = {k: v for k, v in options.items() if k not in SETTINGS}
-    sc = dataclasses.replace(sc, mppo=dataclasses.replace(sc.mppo, **{k: v for k, v in settings.items()
-                                                                      if k in MPPO_SETTINGS}),
-                             smppo=dataclasses.replace(sc.smppo, **settings))
+    sc = dataclasses.replace(
+        sc,
+        mppo=dataclasses.replace(sc.mppo, **{k: v for k, v in settings.items() if k in MPPO_SETTINGS}),
+        smppo=dataclasses.replace(sc.smppo, **settings),
+    )
     robot = sc.reduced_robot if method == "mppo-3joint" else sc.robot
     q0 = start_pose(sc, robot)
     if method in ("mppo", "mppo-3joint"):
@@ -121,19 +150,30 @@ def measure(method: str, steps: int, options: dict) -> dict:
     started = time.perf_counter()
     run = run_receding(nlp, solver, task, x0, label=method)
     total = time.perf_counter() - started
-    ms = 1e3 * np.array(run.step_seconds[1:])  # the cold first step aside
-    seconds, iters, functions = (np.array(v, float) for v in zip(  # the cold first solve aside
-        *((sol.seconds, sol.iterations, sum(sol.stats.values())) for _, sol in solves[1:])))
-    return {"median": float(np.median(ms)), "p95": float(np.percentile(ms, 95)), "energy": float(sum(run.applied_energy)),
-            "total": total, "status": dict(run.status), "iterations": float(np.median(run.iterations[1:])),
-            # per IPOPT iteration: all of it, and the part spent evaluating f, g and their derivatives
-            "ms_per_iteration": 1e3 * float(np.median(seconds / np.maximum(iters, 1))),
-            "function_share": float(np.median(functions / seconds)),
-            "rti": isinstance(solver, RealTimeIteration), "fallbacks": getattr(solver, "fallbacks", 0),
-            "s_end": float(run.states[-1][-1][2 * robot.n]) if method == "smppo" else None,
-            # where the run is along the rail / hex_x direction (holding still costs nothing along it:
-            # how far a configuration drifts from IPOPT's run, docs/performance.md)
-            "hex_x_end": float(run.states[-1][-1][robot.names.index("hex_x")]) if "hex_x" in robot.names else None}
+    ms = 1e3 * np.array(run.stats.step_seconds[1:])  # the cold first step aside
+    seconds, iters, functions = (
+        np.array(v, float)
+        for v in zip(  # the cold first solve aside
+            *((sol.seconds, sol.iterations, sum(sol.stats.values())) for _, sol in solves[1:])
+        )
+    )
+    return {
+        "median": float(np.median(ms)),
+        "p95": float(np.percentile(ms, 95)),
+        "energy": float(sum(run.applied_energy)),
+        "total": total,
+        "status": dict(run.stats.status),
+        "iterations": float(np.median(run.stats.iterations[1:])),
+        # per IPOPT iteration: all of it, and the part spent evaluating f, g and their derivatives
+        "ms_per_iteration": 1e3 * float(np.median(seconds / np.maximum(iters, 1))),
+        "function_share": float(np.median(functions / seconds)),
+        "rti": isinstance(solver, RealTimeIteration),
+        "fallbacks": getattr(solver, "fallbacks", 0),
+        "s_end": float(run.states[-1][-1][2 * robot.n]) if method == "smppo" else None,
+        # where the run is along the rail / hex_x direction (holding still costs nothing along it:
+        # how far a configuration drifts from IPOPT's run, docs/performance.md)
+        "hex_x_end": float(run.states[-1][-1][robot.names.index("hex_x")]) if "hex_x" in robot.names else None,
+    }
 
 
 def overhead(method: str, steps: int, sample: int = 10) -> None:
@@ -158,18 +198,31 @@ def overhead(method: str, steps: int, sample: int = 10) -> None:
     per_iteration = times[2] - times[1]
     x, p = nlp.x, nlp.p
     fns = nlp.derivatives  # what IPOPT is given (common subexpressions eliminated)
-    parts = {"f": (ca.Function("f", [x, p], [nlp.f]), 2), "g": (ca.Function("g", [x, p], [nlp.g]), 2),
-             "f, grad f": (fns["grad_f"], 2), "g, jac g": (fns["jac_g"], 2), "hess L": (fns["hess_lag"], 4)}
+    parts = {
+        "f": (ca.Function("f", [x, p], [nlp.f]), 2),
+        "g": (ca.Function("g", [x, p], [nlp.g]), 2),
+        "f, grad f": (fns["grad_f"], 2),
+        "g, jac g": (fns["jac_g"], 2),
+        "hess L": (fns["hess_lag"], 4),
+    }
     evaluation = {}
     for name, (fun, n_in) in parts.items():
         inputs = (lambda a: (a[0], a[1])) if n_in == 2 else (lambda a: (a[0], a[1], 1.0, a[5]))
         evaluation[name] = np.median([_timed(fun, *inputs(args)) for args in picks])
-    print(f"{method}: {len(picks)} warm steps of the first {steps}; median {np.median(run.iterations[1:]):.0f} iterations a step")
-    print(f"  one IPOPT iteration {1e3 * per_iteration:.1f} ms; fixed cost of a solve {1e3 * (times[1] - per_iteration):.1f} ms")
+    print(
+        f"{method}: {len(picks)} warm steps of the first {steps}; "
+        f"median {np.median(run.stats.iterations[1:]):.0f} iterations a step"
+    )
+    print(
+        f"  one IPOPT iteration {1e3 * per_iteration:.1f} ms; "
+        f"fixed cost of a solve {1e3 * (times[1] - per_iteration):.1f} ms"
+    )
     print("  evaluation on its own: " + ", ".join(f"{k} {1e3 * v:.2f} ms" for k, v in evaluation.items()))
     inside = evaluation["hess L"] + evaluation["g, jac g"] + evaluation["f, grad f"]
-    print(f"  so per iteration: functions >= {1e3 * inside:.1f} ms, linear algebra and IPOPT <= "
-          f"{1e3 * (per_iteration - inside):.1f} ms (KKT system of {nlp.x.numel() + nlp.g.numel()} rows)")
+    print(
+        f"  so per iteration: functions >= {1e3 * inside:.1f} ms, linear algebra and IPOPT <= "
+        f"{1e3 * (per_iteration - inside):.1f} ms (KKT system of {nlp.x.numel() + nlp.g.numel()} rows)"
+    )
 
 
 def _timed(fun, *args, repeat: int = 5) -> float:
@@ -203,10 +256,14 @@ def main() -> None:
             extra += f"  s_end {r['s_end']:.4f} m" if r["s_end"] is not None else ""
             extra += f"  hex_x_end {r['hex_x_end']:+.5f} m" if r["hex_x_end"] is not None else ""
             share = f"{r['function_share']:.0%}" if r["function_share"] else "-"  # (IPOPT's timing statistics only)
-            print(f"  {name:<28} median {r['median']:7.1f} ms ({r['median'] / base['median']:.2f}x)  p95 {r['p95']:7.1f} ms"
-                  f"  iters {r['iterations']:4.0f} ({r['ms_per_iteration']:.1f} ms each, {share} in"
-                  f" the NLP's functions)  E {r['energy']:9.3f} J ({r['energy'] / base['energy'] - 1:+.4%})"
-                  f"{extra}  {r['status']}", flush=True)
+            print(
+                f"  {name:<28} median {r['median']:7.1f} ms ({r['median'] / base['median']:.2f}x)  "
+                f"p95 {r['p95']:7.1f} ms"
+                f"  iters {r['iterations']:4.0f} ({r['ms_per_iteration']:.1f} ms each, {share} in"
+                f" the NLP's functions)  E {r['energy']:9.3f} J ({r['energy'] / base['energy'] - 1:+.4%})"
+                f"{extra}  {r['status']}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

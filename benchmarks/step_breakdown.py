@@ -10,6 +10,7 @@ that fell back on IPOPT (the Newton steps before it, and IPOPT's solve), and the
 (cold starts, the end phase, infeasible steps), with counts, and the run's energy.  CPU time, so
 another job on the machine changes it little; compare runs of one sitting.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -17,11 +18,11 @@ import collections
 import time
 
 import numpy as np
-
-from poseopt.methods.mppo import IpoptSolver
-from poseopt.methods.receding import run_receding
-from poseopt.methods.rti import RealTimeIteration
 from solver_configs import setup  # (the same reference set-up as the solver benchmark's)
+
+from poseopt.mpc.loop import run_receding
+from poseopt.solvers.ipopt import IpoptSolver
+from poseopt.solvers.rti import RealTimeIteration
 
 
 def _value(text: str):
@@ -67,7 +68,7 @@ def main() -> None:
         current.clear()
         started = time.process_time()
         out = solve(*a)
-        log.append(dict(current, total=time.process_time() - started, status=out.status))
+        log.append(dict(current, total=time.process_time() - started, status=out.detail))
         return out
 
     solver.newton, solver._ipopt, solver.solve = timed_newton, timed_ipopt, timed_solve
@@ -77,19 +78,30 @@ def main() -> None:
     applied = [e for e in log if "newton" in e and "ipopt" not in e]
     fallen = [e for e in log if "newton" in e and "ipopt" in e]
     other = [e for e in log if "newton" not in e]
-    print(f"{args.method}, {len(run.states)} steps ({nlp.evaluation} derivatives{', ' + str(changes) if changes else ''}): "
-          f"CPU {total:.1f} s in the loop, E {sum(run.applied_energy):.3f} J")
-    print(f"  Newton steps applied   {len(applied):5d} steps  {sum(e['total'] for e in applied):6.1f} s  "
-          f"median {1e3 * np.median([e['total'] for e in applied]) if applied else 0:.1f} ms, Newton steps a step "
-          f"{dict(sorted(collections.Counter(e['newton_steps'] for e in applied).items()))}")
-    print(f"  fell back on IPOPT     {len(fallen):5d} steps  {sum(e['total'] for e in fallen):6.1f} s  "
-          f"(Newton steps {sum(e['newton'] for e in fallen):.1f} s, IPOPT {sum(e['ipopt'] for e in fallen):.1f} s, "
-          f"median {np.median([e['ipopt_iterations'] for e in fallen]) if fallen else 0:.0f} iterations)")
-    print(f"  other solves           {len(other):5d}        {sum(e['total'] for e in other):6.1f} s  "
-          f"{dict(collections.Counter(e['status'] for e in other))}")
-    print(f"  not solved: {run.end_phase_followed} steps following the end phase's plan, "
-          f"{run.infeasible_waited} waiting after an infeasible step; IPOPT in firm_up etc.: "
-          f"{total - sum(e['total'] for e in log):.1f} s with the loop's own work")
+    print(
+        f"{args.method}, {len(run.states)} steps "
+        f"({nlp.evaluation} derivatives{', ' + str(changes) if changes else ''}): "
+        f"CPU {total:.1f} s in the loop, E {sum(run.applied_energy):.3f} J"
+    )
+    print(
+        f"  Newton steps applied   {len(applied):5d} steps  {sum(e['total'] for e in applied):6.1f} s  "
+        f"median {1e3 * np.median([e['total'] for e in applied]) if applied else 0:.1f} ms, Newton steps a step "
+        f"{dict(sorted(collections.Counter(e['newton_steps'] for e in applied).items()))}"
+    )
+    print(
+        f"  fell back on IPOPT     {len(fallen):5d} steps  {sum(e['total'] for e in fallen):6.1f} s  "
+        f"(Newton steps {sum(e['newton'] for e in fallen):.1f} s, IPOPT {sum(e['ipopt'] for e in fallen):.1f} s, "
+        f"median {np.median([e['ipopt_iterations'] for e in fallen]) if fallen else 0:.0f} iterations)"
+    )
+    print(
+        f"  other solves           {len(other):5d}        {sum(e['total'] for e in other):6.1f} s  "
+        f"{dict(collections.Counter(e['status'] for e in other))}"
+    )
+    print(
+        f"  not solved: {run.end_phase_followed} steps following the end phase's plan, "
+        f"{run.infeasible_waited} waiting after an infeasible step; IPOPT in firm_up etc.: "
+        f"{total - sum(e['total'] for e in log):.1f} s with the loop's own work"
+    )
 
 
 if __name__ == "__main__":

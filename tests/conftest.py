@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import poseopt
-from poseopt.scenario import Scenario
+from poseopt.config.scenario import Scenario
 
 SHORT_PATH = "x,y\n1.40,0.70\n1.55,0.70\n1.70,0.70\n1.70,0.85\n1.70,1.00\n"
 

@@ -1,4 +1,5 @@
 """The command line end to end on a short scenario: the output file contract."""
+
 from __future__ import annotations
 
 import csv
@@ -11,12 +12,25 @@ import numpy as np
 import pytest
 
 from poseopt.cli import main
-from poseopt.methods.collocation import Collocation
+from poseopt.ocp.collocation import Collocation
 from poseopt.report.files import trajectory_columns
 
 CHECK_OUTPUT = Path(__file__).resolve().parents[2] / "shared" / "tools" / "check-output"
-KEYS = ["method", "scenario", "joints", "duration_s", "energy_J", "energy_loss_J", "energy_mech_J", "rmse_m",
-        "rmse_dense_m", "max_error_dense_m", "energy_potential_change_J", "energy_no_regen_J", "solve_time_s"]
+KEYS = [
+    "method",
+    "scenario",
+    "joints",
+    "duration_s",
+    "energy_J",
+    "energy_loss_J",
+    "energy_mech_J",
+    "rmse_m",
+    "rmse_dense_m",
+    "max_error_dense_m",
+    "energy_potential_change_J",
+    "energy_no_regen_J",
+    "solve_time_s",
+]
 
 
 def _check_folder(folder: Path, joints: list[str]) -> dict:
@@ -26,7 +40,7 @@ def _check_folder(folder: Path, joints: list[str]) -> dict:
     assert summary["joints"] == joints
     with open(folder / "trajectory.csv", newline="") as fh:
         rows = list(csv.reader(fh))
-    assert rows[0] == trajectory_columns(joints)
+    assert rows[0] == trajectory_columns(joints, ("x", "y"))
     data = np.array(rows[1:], float)
     assert np.all(np.isfinite(data)) and np.all(np.diff(data[:, 0]) > 0)
     # the CSV's own columns agree with the summary: P_w = P_loss + P_mech, E = trapezoid of P_w
@@ -75,8 +89,10 @@ def test_without_a_c_compiler_mppo_runs_interpreted_and_says_so(short_scenario, 
     assert summary["derivatives"] == "interpreted (no C compiler found (cc, gcc or $CC))"
     assert summary["status"] == "ok" and summary["energy_J"] == compiled["energy_J"]
     err = [line for line in capsys.readouterr().err.splitlines() if "derivatives" in line]
-    assert err == ["warning: mppo: derivatives interpreted (no C compiler found (cc, gcc or $CC)): "
-                   "the same results, each step slower"]
+    assert err == [
+        "warning: mppo: derivatives interpreted (no C compiler found (cc, gcc or $CC)): "
+        "the same results, each step slower"
+    ]
 
 
 def _check_figures(folder: Path, names: tuple[str, ...] = ("fig3_poses", "fig4_states")) -> None:
@@ -95,8 +111,11 @@ def test_compare_writes_one_folder_per_method_and_a_table(compared):
     assert "cpu ms" in printed and "steps by" in printed
     # what solved the steps, a column of its own: C's real-time iterations with the stationarity
     # check, D's without (their defaults), and nothing for the IK methods
-    rows = {line.split()[0]: line.split()[-1] for line in printed.splitlines() if line.split()[:1] in
-            (["ik"], ["mppo"], ["smppo"])}
+    rows = {
+        line.split()[0]: line.split()[-1]
+        for line in printed.splitlines()
+        if line.split()[:1] in (["ik"], ["mppo"], ["smppo"])
+    }
     assert rows == {"ik": "-", "mppo": "rti+dual", "smppo": "rti"}
     # every applied step was solved once, or was one of the end phase's plan followed unsolved
     assert summary["end_phase"] == "follow" and summary["end_phase_followed_steps"] > 0
@@ -105,10 +124,22 @@ def test_compare_writes_one_folder_per_method_and_a_table(compared):
     assert scaled["timing_law"] == "optimised" and scaled["duration_s"] < summary["duration_s"]
     _check_figures(out / "energy-ik")
     _check_figures(out / "mppo", ("fig6_paths", "fig7_errors", "fig8_states_energy"))
-    _check_figures(out, ("fig3_poses", "fig4_states", "fig6_paths", "fig7_errors", "fig8_states_energy",
-                         "fig9_paths_smppo", "fig10_timing_law", "fig11_energy", "fig12_energy_mech"))
+    _check_figures(
+        out,
+        (
+            "fig3_poses",
+            "fig4_states",
+            "fig6_paths",
+            "fig7_errors",
+            "fig8_states_energy",
+            "fig9_paths_smppo",
+            "fig10_timing_law",
+            "fig11_energy",
+            "fig12_energy_mech",
+        ),
+    )
     report = (out / "report.html").read_text()
-    assert report.count("data:image/png;base64,") == 9 and "src=\"http" not in report  # self-contained
+    assert report.count("data:image/png;base64,") == 9 and 'src="http' not in report  # self-contained
     for method in ("ik", "energy-ik", "mppo", "mppo-3joint", "smppo"):
         assert f"<td>{method}</td>" in report
     assert "4.78 %" in report and "casadi" in report and "poseopt" in report
@@ -132,8 +163,12 @@ def test_python_dash_m_is_the_command():
     and a bad scenario name fails with exit code 2 and a one-line error."""
     ok = subprocess.run([sys.executable, "-m", "poseopt", "validate", "paper"], capture_output=True, text=True)
     assert ok.returncode == 0 and "ok" in ok.stdout
-    bad = subprocess.run([sys.executable, "-m", "poseopt", "validate", "no-such-scenario"], capture_output=True, text=True)
-    assert bad.returncode == 2 and bad.stderr.startswith("poseopt: error:") and len(bad.stderr.strip().splitlines()) == 1
+    bad = subprocess.run(
+        [sys.executable, "-m", "poseopt", "validate", "no-such-scenario"], capture_output=True, text=True
+    )
+    assert (
+        bad.returncode == 2 and bad.stderr.startswith("poseopt: error:") and len(bad.stderr.strip().splitlines()) == 1
+    )
 
 
 def test_paper_formulation_warns_that_it_never_comes_to_rest(short_scenario, tmp_path, capsys):
@@ -164,11 +199,16 @@ def test_compare_refuses_a_bad_jobs_count(jobs, tmp_path, capsys):
     assert not (tmp_path / "out").exists()  # nothing started
 
 
-@pytest.mark.parametrize(("cores", "todo", "jobs"), [
-    (2, ["mppo", "smppo", "mppo-3joint", "energy-ik", "ik"], 3),  # three long runs side by side on 2 cores
-    (2, ["mppo", "ik"], 2), (2, ["ik", "energy-ik"], 2), (1, ["mppo", "smppo", "mppo-3joint"], 1),
-    (4, ["mppo", "smppo", "mppo-3joint"], 4),
-])
+@pytest.mark.parametrize(
+    ("cores", "todo", "jobs"),
+    [
+        (2, ["mppo", "smppo", "mppo-3joint", "energy-ik", "ik"], 3),  # three long runs side by side on 2 cores
+        (2, ["mppo", "ik"], 2),
+        (2, ["ik", "energy-ik"], 2),
+        (1, ["mppo", "smppo", "mppo-3joint"], 1),
+        (4, ["mppo", "smppo", "mppo-3joint"], 4),
+    ],
+)
 def test_compare_computes_the_receding_horizon_runs_side_by_side_by_default(monkeypatch, cores, todo, jobs):
     """Default ``--jobs``: one per core, and on 2+ cores at least one per receding-horizon run (three
     about equally long runs on two cores end after ~1.5 runs' time together, not 2); one core: in turn."""

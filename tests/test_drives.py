@@ -1,4 +1,5 @@
 """The drive power model, eq. (5.15)-(5.18)."""
+
 from __future__ import annotations
 
 import numpy as np

@@ -1,4 +1,5 @@
 """Method B: the nullspace step, the load gradient, and what each gain does."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -9,7 +10,8 @@ import pytest
 from conftest import random_q
 
 import poseopt
-from poseopt.methods.ik import nullspace_descent, weighted_pseudo_inverse
+from poseopt.ik.common import weighted_pseudo_inverse
+from poseopt.ik.energy import nullspace_descent
 
 
 def _terms(robot, q):
@@ -75,8 +77,9 @@ def test_plain_projected_gradient_is_not_always_a_descent(robot3, rng):
 @pytest.fixture(scope="module")
 def coarse(paper):
     """The reference scenario at 5 ms samples (quick), A and B."""
-    sc = dataclasses.replace(paper, ik=dataclasses.replace(paper.ik, dt=0.005),
-                             energy_ik=dataclasses.replace(paper.energy_ik, dt=0.005))
+    sc = dataclasses.replace(
+        paper, ik=dataclasses.replace(paper.ik, dt=0.005), energy_ik=dataclasses.replace(paper.energy_ik, dt=0.005)
+    )
     return sc, poseopt.run(sc, "ik"), poseopt.run(sc, "energy-ik")
 
 
@@ -118,7 +121,9 @@ def test_larger_k0_relaxes_the_load_faster(short_scenario):
     sc = poseopt.load_scenario(short_scenario)
     loads = []
     for k0 in (0.0, 0.3, 3.0):
-        r = poseopt.run(dataclasses.replace(sc, energy_ik=dataclasses.replace(sc.energy_ik, dt=0.005, k0=k0)), "energy-ik")
+        r = poseopt.run(
+            dataclasses.replace(sc, energy_ik=dataclasses.replace(sc.energy_ik, dt=0.005, k0=k0)), "energy-ik"
+        )
         loads.append(_mean_load(r))
     assert loads[0] > loads[1] > loads[2]
 
@@ -150,8 +155,9 @@ def test_alpha_damps_the_primary_task_without_changing_the_result(short_scenario
 
 def _short_b(short_scenario, **gains):
     sc = poseopt.load_scenario(short_scenario)
-    return poseopt.run(dataclasses.replace(sc, energy_ik=dataclasses.replace(sc.energy_ik, dt=0.005, **gains)),
-                       "energy-ik")
+    return poseopt.run(
+        dataclasses.replace(sc, energy_ik=dataclasses.replace(sc.energy_ik, dt=0.005, **gains)), "energy-ik"
+    )
 
 
 def test_range_margin_holds_joints_off_their_limits(short_scenario):

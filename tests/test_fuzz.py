@@ -3,6 +3,7 @@
 Together with the hand-written table of ``test_scenario.py`` (BAD), this is the bad-input suite
 of issue 7: never a traceback, never another exception type, always the file named.
 """
+
 from __future__ import annotations
 
 import tempfile
@@ -15,15 +16,16 @@ from hypothesis import strategies as st
 import poseopt
 from poseopt.cli import main
 from poseopt.errors import ScenarioError
-from poseopt.path.io import read_waypoints
+from poseopt.path.waypoints import read_waypoints
 
 FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 csv_text = st.one_of(
     st.binary(max_size=200),
-    st.text(alphabet="xy0123456789.,-+eEnaif \t\r\n;\"", max_size=200).map(str.encode),
+    st.text(alphabet='xy0123456789.,-+eEnaif \t\r\n;"', max_size=200).map(str.encode),
     st.lists(st.tuples(st.floats(allow_nan=True, allow_infinity=True), st.floats(allow_nan=True)), max_size=6).map(
-        lambda rows: ("x,y\n" + "".join(f"{a!r},{b!r}\n" for a, b in rows)).encode()),
+        lambda rows: ("x,y\n" + "".join(f"{a!r},{b!r}\n" for a, b in rows)).encode()
+    ),
 )
 
 
@@ -42,20 +44,45 @@ def test_any_waypoint_file_reads_or_gives_one_line(content: bytes):
     assert np.all(np.any(np.diff(points, axis=0) != 0, axis=1))  # no repeated consecutive waypoint
 
 
-FIELDS = ["timing.duration", "timing.ramp", "robot.gravity", "robot.tcp", "robot.joints.rail.range",
-          "robot.joints.elbow.max_speed", "robot.joints.shoulder.origin", "robot.joints.hex_x.axis",
-          "robot.joints.hex_y.type", "robot.bodies.cart.mass", "robot.bodies.link1.inertia", "robot.bodies.link2.com",
-          "drives.ka", "drives.kb", "drives.gear", "start.q", "methods.ik.dt", "methods.ik.alpha",
-          "methods.energy-ik.k0", "methods.mppo.h", "methods.mppo.horizon", "methods.mppo.formulation",
-          "path.reference", "path.waypoints", "robot.additional_joints", "name", "robot.joints.wrist.range",
-          "methods.mppo.unknown"]
+FIELDS = [
+    "timing.duration",
+    "timing.ramp",
+    "robot.gravity",
+    "robot.tcp",
+    "robot.joints.rail.range",
+    "robot.joints.elbow.max_speed",
+    "robot.joints.shoulder.origin",
+    "robot.joints.hex_x.axis",
+    "robot.joints.hex_y.type",
+    "robot.bodies.cart.mass",
+    "robot.bodies.link1.inertia",
+    "robot.bodies.link2.com",
+    "drives.ka",
+    "drives.kb",
+    "drives.gear",
+    "start.q",
+    "methods.ik.dt",
+    "methods.ik.alpha",
+    "methods.energy-ik.k0",
+    "methods.mppo.h",
+    "methods.mppo.horizon",
+    "methods.mppo.formulation",
+    "path.reference",
+    "path.waypoints",
+    "robot.additional_joints",
+    "name",
+    "robot.joints.wrist.range",
+    "methods.mppo.unknown",
+]
 
 
 def _toml_value(value: object) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, float):
-        return "nan" if value != value else ("inf" if value > 0 else "-inf") if abs(value) == float("inf") else repr(value)
+        return (
+            "nan" if value != value else ("inf" if value > 0 else "-inf") if abs(value) == float("inf") else repr(value)
+        )
     if isinstance(value, str):
         return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(value, list):
@@ -65,11 +92,20 @@ def _toml_value(value: object) -> str:
     return str(value)
 
 
-scalars = st.one_of(st.integers(-10**6, 10**6), st.floats(allow_nan=True, allow_infinity=True), st.booleans(),
-                    st.text(alphabet="abcxyz_ 0.9", max_size=8))
-values = st.recursive(scalars, lambda inner: st.one_of(
-    st.lists(inner, max_size=3), st.dictionaries(st.sampled_from(["rail", "elbow", "hex_x", "a"]), inner, max_size=2)),
-    max_leaves=5)
+scalars = st.one_of(
+    st.integers(-(10**6), 10**6),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.booleans(),
+    st.text(alphabet="abcxyz_ 0.9", max_size=8),
+)
+values = st.recursive(
+    scalars,
+    lambda inner: st.one_of(
+        st.lists(inner, max_size=3),
+        st.dictionaries(st.sampled_from(["rail", "elbow", "hex_x", "a"]), inner, max_size=2),
+    ),
+    max_leaves=5,
+)
 
 
 @FUZZ
@@ -79,8 +115,9 @@ def test_any_scenario_edit_loads_or_gives_one_line(edits):
     for dotted, value in edits:
         table, key = dotted.rpartition(".")[::2]
         tables.setdefault(table, []).append(f"{key} = {_toml_value(value)}")
-    text = 'base = "paper"\n' + "".join(f"[{t}]\n" * bool(t) + "\n".join(dict.fromkeys(lines)) + "\n"
-                                        for t, lines in tables.items())
+    text = 'base = "paper"\n' + "".join(
+        f"[{t}]\n" * bool(t) + "\n".join(dict.fromkeys(lines)) + "\n" for t, lines in tables.items()
+    )
     with tempfile.TemporaryDirectory() as folder:
         f = Path(folder) / "fuzz.toml"
         f.write_text(text)
@@ -110,8 +147,9 @@ def test_path_needing_more_hexapod_travel_than_it_has(tmp_path, paper, capsys):
     (tmp_path / "p.csv").write_text(f"x,y\n{flange[0]},{flange[1]}\n{flange[0] + 0.1},{flange[1]}\n")
     ranges = "".join(f"[robot.joints.{j}]\nrange = [{v}, {v + 1e-4}]\n" for j, v in pose.items())
     f = tmp_path / "pinched.toml"
-    f.write_text('base = "paper"\n[path]\nwaypoints = "p.csv"\n[timing]\nduration = 4.0\n[start]\nq = { rail = 1.0 }\n'
-                 + ranges)
+    f.write_text(
+        'base = "paper"\n[path]\nwaypoints = "p.csv"\n[timing]\nduration = 4.0\n[start]\nq = { rail = 1.0 }\n' + ranges
+    )
     assert main(["run", str(f), "--method", "mppo", "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "pinched.toml: path: point" in err

@@ -1,4 +1,5 @@
 """Method A: exact path following, minimum-norm motion, energy balance."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -8,7 +9,7 @@ import pytest
 
 import poseopt
 from poseopt.feasibility import start_pose
-from poseopt.methods.ik import differentiate, time_grid
+from poseopt.ik.common import differentiate, time_grid
 
 
 @pytest.fixture(scope="module")
@@ -61,7 +62,7 @@ def test_start_pose_is_elbow_up_analytic_ik(paper, robot3):
 
 def test_differentiation_exact_for_quadratics():
     t = np.linspace(0.0, 1.0, 11)
-    q = np.column_stack([3 * t**2 - t + 2, -t**2])
+    q = np.column_stack([3 * t**2 - t + 2, -(t**2)])
     qd, qdd = differentiate(q, t)
     assert np.allclose(qd, np.column_stack([6 * t - 1, -2 * t]))
     assert np.allclose(qdd, np.column_stack([np.full_like(t, 6.0), np.full_like(t, -2.0)]))

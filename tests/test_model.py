@@ -1,4 +1,5 @@
 """Physical facts of the robot model: M, J, g, k, energy conservation, Pinocchio agreement."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -24,10 +25,16 @@ def test_jacobian_equals_finite_differences(which, request, rng):
     eps = 1e-6
     for q in random_q(robot, rng):
         jac = np.asarray(robot.jacobian(q))
-        fd = np.column_stack([
-            (np.asarray(robot.forward_kinematics(q + eps * e)) - np.asarray(robot.forward_kinematics(q - eps * e))).ravel()
-            / (2 * eps) for e in np.eye(robot.n)
-        ])
+        fd = np.column_stack(
+            [
+                (
+                    np.asarray(robot.forward_kinematics(q + eps * e))
+                    - np.asarray(robot.forward_kinematics(q - eps * e))
+                ).ravel()
+                / (2 * eps)
+                for e in np.eye(robot.n)
+            ]
+        )
         assert np.allclose(jac, fd, atol=1e-8)
 
 
@@ -37,8 +44,12 @@ def test_gravity_is_minus_gradient_of_potential(which, request, rng):
     eps = 1e-6
     for q in random_q(robot, rng):
         g = np.asarray(robot.gravity(q)).ravel()
-        dv = np.array([(float(robot.potential_energy(q + eps * e)) - float(robot.potential_energy(q - eps * e))) / (2 * eps)
-                       for e in np.eye(robot.n)])
+        dv = np.array(
+            [
+                (float(robot.potential_energy(q + eps * e)) - float(robot.potential_energy(q - eps * e))) / (2 * eps)
+                for e in np.eye(robot.n)
+            ]
+        )
         assert np.allclose(g, -dv, rtol=1e-7, atol=1e-6)
 
 
@@ -59,8 +70,15 @@ def test_free_motion_conserves_energy(robot5, rng):
         q, qd = x[:5], x[5:]
         return np.concatenate([qd, np.asarray(fd(q, qd, np.zeros(5))).ravel()])
 
-    sol = solve_ivp(rhs, (0.0, 3.0), np.concatenate([q0, qd0]), method="DOP853", rtol=1e-11, atol=1e-11,
-                    t_eval=np.linspace(0, 3, 61))
+    sol = solve_ivp(
+        rhs,
+        (0.0, 3.0),
+        np.concatenate([q0, qd0]),
+        method="DOP853",
+        rtol=1e-11,
+        atol=1e-11,
+        t_eval=np.linspace(0, 3, 61),
+    )
     assert sol.success
     energy = [float(robot5.kinetic_energy(x[:5], x[5:])) + float(robot5.potential_energy(x[:5])) for x in sol.y.T]
     assert np.ptp(sol.y[1]) > 0.5  # the arm really falls and swings

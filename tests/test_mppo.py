@@ -1,4 +1,5 @@
 """Method C (MPPO) on a short path with a small horizon: the physics of the collocation result."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -10,11 +11,16 @@ from scipy.integrate import solve_ivp
 
 import poseopt
 from poseopt.feasibility import start_pose
-from poseopt.methods import compiled as compiled_module
-from poseopt.methods.collocation import Collocation
-from poseopt.methods.mppo import COST_SCALE, IpoptSolver, build_horizon_nlp
-from poseopt.methods.receding import FixedTiming, holding_torques, run_receding
-from poseopt.methods.rti import RTI_STATUS
+from poseopt.mpc.fixed_timing import FixedTiming
+from poseopt.mpc.guesses import holding_torques
+from poseopt.mpc.loop import run_receding
+from poseopt.ocp import compiled as compiled_module
+from poseopt.ocp.collocation import Collocation
+from poseopt.ocp.horizon_nlp import COST_SCALE
+from poseopt.ocp.transcription import build_horizon_nlp
+from poseopt.solvers.base import SolveStatus
+from poseopt.solvers.ipopt import IpoptSolver
+from poseopt.solvers.rti import RTI_STATUS
 
 SETTINGS = {"horizon": 8, "h": 0.05, "degree": 3}
 
@@ -35,8 +41,10 @@ def test_collocation_differentiates_and_integrates_polynomials_exactly(degree):
 def short(tmp_path_factory):
     folder = tmp_path_factory.mktemp("mppo")
     (folder / "p.csv").write_text("x,y\n1.40,0.70\n1.55,0.70\n1.70,0.70\n1.70,0.85\n1.70,1.00\n")
-    (folder / "s.toml").write_text('base = "paper"\n[path]\nwaypoints = "p.csv"\n[timing]\nduration = 3.0\nramp = 0.5\n'
-                                   "[methods.energy-ik]\ndt = 0.005\n")
+    (folder / "s.toml").write_text(
+        'base = "paper"\n[path]\nwaypoints = "p.csv"\n[timing]\nduration = 3.0\nramp = 0.5\n'
+        "[methods.energy-ik]\ndt = 0.005\n"
+    )
     sc = poseopt.load_scenario(folder / "s.toml")
     return dataclasses.replace(sc, mppo=dataclasses.replace(sc.mppo, **SETTINGS))
 
@@ -69,12 +77,14 @@ def test_nlp_derivatives_match_finite_differences(short, rng):
         assert np.isclose(gf.ravel()[i], (f1[0] - f0[0]) / (2 * eps), rtol=1e-5, atol=1e-6)
 
 
-@pytest.mark.parametrize("method, formulation, horizon", [
-    ("mppo", "collocated", 3), ("mppo", "paper", 3), ("mppo", "collocated", 1), ("smppo", "collocated", 3)])
+@pytest.mark.parametrize(
+    "method, formulation, horizon",
+    [("mppo", "collocated", 3), ("mppo", "paper", 3), ("mppo", "collocated", 1), ("smppo", "collocated", 3)],
+)
 def test_the_solvers_derivative_functions_match_casadis_own(short, rng, method, formulation, horizon):
     """HorizonNLP.derivatives (one interval's derivatives mapped over the horizon, handed to IPOPT
-    and the real-time iterations; and g as they evaluate it) against CasADi's derivatives of the whole horizon's plain f and
-    g, and the Hessian's symmetry of the Lagrangian's curvature: the upper triangle mirrored must
+    and the real-time iterations; and g as they evaluate it) against CasADi's derivatives of the whole
+    horizon's plain f and g, and the Hessian's symmetry of the Lagrangian's curvature: the upper triangle mirrored must
     equal the full Hessian.  Random x, p and multipliers, so every coupling between intervals (the
     start state, the last control in the smoothing term, u_prev scaled) and the terminal cost count."""
     robot = short.robot
@@ -90,9 +100,17 @@ def test_the_solvers_derivative_functions_match_casadis_own(short, rng, method, 
     p = rng.uniform(-1.0, 1.0, nlp.p.numel())
     lam_f, lam_g = 0.7, rng.uniform(-1.0, 1.0, nlp.g.numel())
     lam = ca.SX.sym("lam", nlp.g.numel())
-    plain = ca.Function("plain", [nlp.x, nlp.p, lam], [nlp.f, ca.gradient(nlp.f, nlp.x), nlp.g,
-                                                      ca.jacobian(nlp.g, nlp.x),
-                                                      ca.hessian(lam_f * nlp.f + ca.dot(lam, nlp.g), nlp.x)[0]])
+    plain = ca.Function(
+        "plain",
+        [nlp.x, nlp.p, lam],
+        [
+            nlp.f,
+            ca.gradient(nlp.f, nlp.x),
+            nlp.g,
+            ca.jacobian(nlp.g, nlp.x),
+            ca.hessian(lam_f * nlp.f + ca.dot(lam, nlp.g), nlp.x)[0],
+        ],
+    )
     f0, grad0, g0, jac0, hess0 = (np.asarray(ca.DM(v).full()) for v in plain(x, p, lam_g))
     fns = nlp.derivatives
     f1, grad1 = (np.asarray(ca.DM(v).full()) for v in fns["grad_f"](x, p))
@@ -108,7 +126,7 @@ def test_the_solvers_derivative_functions_match_casadis_own(short, rng, method, 
     # the couplings are there: the last control of interval 0 meets interval 1's first (smoothing term)
     if horizon > 1:
         per, u_last = nlp.per_interval, nlp.d * nlp.nx + (nlp.n_torques - 1) * nlp.nu
-        assert np.abs(hess0[u_last:per, per + nlp.d * nlp.nx:per + nlp.d * nlp.nx + nlp.nu]).max() > 0.0
+        assert np.abs(hess0[u_last:per, per + nlp.d * nlp.nx : per + nlp.d * nlp.nx + nlp.nu]).max() > 0.0
 
 
 @pytest.mark.parametrize("method", ["mppo", "smppo"])
@@ -135,8 +153,9 @@ def test_compiled_derivatives_equal_the_interpreted_ones_bit_for_bit(short, rng,
         x = rng.uniform(np.maximum(lbx, -1.0), np.minimum(ubx, 1.0))
         p, lam_g = rng.uniform(-1.0, 1.0, compiled.p.numel()), rng.uniform(-1.0, 1.0, compiled.g.numel())
         for name, args in (("g", (x, p)), ("grad_f", (x, p)), ("jac_g", (x, p)), ("hess_lag", (x, p, 0.7, lam_g))):
-            ours, theirs = ((nlp.constraints if name == "g" else nlp.derivatives[name])(*args)
-                            for nlp in (compiled, interpreted))
+            ours, theirs = (
+                (nlp.constraints if name == "g" else nlp.derivatives[name])(*args) for nlp in (compiled, interpreted)
+            )
             for a, b in zip(*((v,) if isinstance(v, ca.DM) else v for v in (ours, theirs))):
                 assert a.sparsity() == b.sparsity()
                 assert np.array_equal(np.asarray(a.nonzeros()), np.asarray(b.nonzeros()))
@@ -159,8 +178,10 @@ def test_compiled_derivatives_equal_the_interpreted_ones_bit_for_bit(short, rng,
     fallback = nlp_with("compiled")
     assert fallback.evaluation == "interpreted (no C compiler found (cc, gcc or $CC))"
     x = rng.uniform(np.maximum(lbx, -1.0), np.minimum(ubx, 1.0))
-    assert np.array_equal(np.asarray(fallback.derivatives["jac_g"](x, p)[1].nonzeros()),
-                          np.asarray(interpreted.derivatives["jac_g"](x, p)[1].nonzeros()))
+    assert np.array_equal(
+        np.asarray(fallback.derivatives["jac_g"](x, p)[1].nonzeros()),
+        np.asarray(interpreted.derivatives["jac_g"](x, p)[1].nonzeros()),
+    )
 
 
 def test_every_step_converged(collocated, paper_form):
@@ -209,9 +230,11 @@ def test_forward_simulation_reproduces_each_interval(which, request):
     for k in range(0, len(tr.states), 3):
         states = tr.states[k]
         if tr.info["formulation"] == "collocated":
+
             def tau_of(tau_unit, u=torques[k]):
                 return col.control_weights(tau_unit)[0] @ u
         else:
+
             def tau_of(tau_unit, u=torques[k][0]):
                 return u
 
@@ -260,7 +283,7 @@ class _FailingSolver(IpoptSolver):
         self.calls += 1
         self.warm.append(lam_x is not None)
         if self.calls in self.fail_calls:
-            return dataclasses.replace(sol, status="Injected_Failure", success=False)
+            return dataclasses.replace(sol, status=SolveStatus.FAILED, detail="Injected_Failure")
         return sol
 
 
@@ -270,11 +293,13 @@ def test_failed_step_is_retried_then_falls_back_and_is_counted(short):
     solver = _FailingSolver(nlp, fail_calls={4, 5})  # step 3: the warm solve and its cold retry fail
     q0 = start_pose(short, robot)
     run = run_receding(nlp, solver, FixedTiming(nlp, short.path, short.timing), np.concatenate([q0, np.zeros(robot.n)]))
-    assert run.status["Injected_Failure"] == 1 and run.retried >= 1  # step 3's (a later warm solve may need one too)
-    assert run.fallback_steps == [3] and run.unconverged_steps == []
+    assert (
+        run.stats.status["Injected_Failure"] == 1 and run.stats.retried >= 1
+    )  # step 3's (a later warm solve may need one too)
+    assert run.stats.fallback_steps == [3] and run.stats.unconverged_steps == []
     # calls: step 0 cold, steps 1-3 warm, step 3's cold retry, then step 4 -- after the fallback --
     # from a cold start only (the warm start would be the plan that just failed), then warm again
-    assert solver.warm[:7] == [False, True, True, True, False, False, True] and run.fallback_cold_starts == 1
+    assert solver.warm[:7] == [False, True, True, True, False, False, True] and run.stats.fallback_cold_starts == 1
     for before, after in zip(run.states[:-1], run.states[1:]):  # applied intervals join up
         assert np.allclose(before[-1], after[0])
     assert run.at_rest
@@ -286,7 +311,7 @@ class _MonotoneFails(IpoptSolver):
     def _solve(self, solver, *args):
         sol = super()._solve(solver, *args)
         if solver is self._solvers.get((True, "monotone")):
-            return dataclasses.replace(sol, status="Injected_Failure", success=False)
+            return dataclasses.replace(sol, status=SolveStatus.FAILED, detail="Injected_Failure")
         return sol
 
 
@@ -303,11 +328,17 @@ def test_a_failed_monotone_warm_solve_is_redone_with_the_adaptive_barrier(short)
         task.max_steps = 12
         runs.append(run_receding(nlp, solver_class(nlp), task, x0))
     redone, adaptive = runs
-    assert redone.barrier_retried == 11 and adaptive.barrier_retried == 0  # every warm step (all but the first)
-    assert redone.retried == 0 and redone.fallback_steps == [] and set(redone.status) == {"Solve_Succeeded"}
+    assert (
+        redone.stats.barrier_retried == 11 and adaptive.stats.barrier_retried == 0
+    )  # every warm step (all but the first)
+    assert (
+        redone.stats.retried == 0
+        and redone.stats.fallback_steps == []
+        and set(redone.stats.status) == {"Solve_Succeeded"}
+    )
     assert np.array_equal(np.array(redone.states), np.array(adaptive.states))
     assert np.array_equal(np.array(redone.torques), np.array(adaptive.torques))
-    assert all(a > b for a, b in zip(redone.iterations[1:], adaptive.iterations[1:]))  # both solves counted
+    assert all(a > b for a, b in zip(redone.stats.iterations[1:], adaptive.stats.iterations[1:]))  # both solves counted
 
 
 class _RestTooSoon(IpoptSolver):
@@ -321,7 +352,7 @@ class _RestTooSoon(IpoptSolver):
         sol = super().solve(*args, **kwargs)
         rest_in_horizon = self.task.rest_from <= self.task.current + self.nlp.N * self.nlp.settings.h
         if rest_in_horizon and self.task.rest_from < self.until:
-            return dataclasses.replace(sol, status="Infeasible_Problem_Detected", success=False)
+            return dataclasses.replace(sol, status=SolveStatus.INFEASIBLE, detail="Infeasible_Problem_Detected")
         return sol
 
 
@@ -343,7 +374,7 @@ class _InfeasibleStretch(IpoptSolver):
         step = round(self.task.current / self.nlp.settings.h)
         self.solved_at.append(step)
         if step in self.steps:
-            return dataclasses.replace(sol, status="Infeasible_Problem_Detected", success=False)
+            return dataclasses.replace(sol, status=SolveStatus.INFEASIBLE, detail="Infeasible_Problem_Detected")
         return sol
 
 
@@ -357,19 +388,23 @@ def test_an_infeasible_stretch_is_solved_again_only_every_few_steps(short):
     x0 = np.concatenate([start_pose(short, robot), np.zeros(robot.n)])
     runs, solved = [], []
     for every in (1, 4):
-        nlp = build_horizon_nlp(robot, short.drives_for(robot),
-                                dataclasses.replace(short.mppo, infeasible_retry_every=every))
+        nlp = build_horizon_nlp(
+            robot, short.drives_for(robot), dataclasses.replace(short.mppo, infeasible_retry_every=every)
+        )
         task = _TrackedTiming(nlp, short.path, short.timing)
         task.max_steps = 12
         solver = _InfeasibleStretch(nlp, task, range(4, 8))
         runs.append(run_receding(nlp, solver, task, x0))
         solved.append(sorted(set(solver.solved_at)))
     every_step, waiting = runs
-    assert every_step.fallback_steps == waiting.fallback_steps == [4, 5, 6, 7]
-    assert every_step.unconverged_steps == waiting.unconverged_steps == []
-    assert (every_step.infeasible_waited, waiting.infeasible_waited) == (0, 2)
+    assert every_step.stats.fallback_steps == waiting.stats.fallback_steps == [4, 5, 6, 7]
+    assert every_step.stats.unconverged_steps == waiting.stats.unconverged_steps == []
+    assert (every_step.stats.infeasible_waited, waiting.stats.infeasible_waited) == (0, 2)
     assert solved == [list(range(12)), [0, 1, 2, 3, 4, 7, 8, 9, 10, 11]]
-    assert (every_step.status["Infeasible_Problem_Detected"], waiting.status["Infeasible_Problem_Detected"]) == (4, 2)
+    assert (
+        every_step.stats.status["Infeasible_Problem_Detected"],
+        waiting.stats.status["Infeasible_Problem_Detected"],
+    ) == (4, 2)
     assert np.array_equal(np.array(every_step.states), np.array(waiting.states))
     for before, after in zip(waiting.states[:-1], waiting.states[1:]):  # applied intervals join up
         assert np.allclose(before[-1], after[0])
@@ -382,11 +417,15 @@ def test_rest_at_the_end_is_required_later_where_it_is_infeasible(short):
     nlp = build_horizon_nlp(robot, short.drives_for(robot), short.mppo)
     task = _TrackedTiming(nlp, short.path, short.timing)
     end = short.timing.duration
-    run = run_receding(nlp, _RestTooSoon(nlp, task, until=end + 0.25), task, np.concatenate(
-        [start_pose(short, robot), np.zeros(robot.n)]))
+    run = run_receding(
+        nlp,
+        _RestTooSoon(nlp, task, until=end + 0.25),
+        task,
+        np.concatenate([start_pose(short, robot), np.zeros(robot.n)]),
+    )
     quarter = 0.25 * nlp.N * short.mppo.h
-    assert run.rest_relaxed == int(np.ceil(0.25 / quarter)) and task.rest_from == pytest.approx(end + 0.3)
-    assert run.fallback_steps == [] and run.at_rest and run.settle_time >= 0.25
+    assert run.stats.rest_relaxed == int(np.ceil(0.25 / quarter)) and task.rest_from == pytest.approx(end + 0.3)
+    assert run.stats.fallback_steps == [] and run.at_rest and run.settle_time >= 0.25
     assert task.relax(0.0) is False  # rest beyond that horizon: nothing to relax
 
 
@@ -401,6 +440,7 @@ def test_offline_optimum_is_no_worse_than_the_receding_horizon(short, capsys, tm
     out = capsys.readouterr().out
     assert "whole task as one NLP" in out and ("E_mpc / E_full" in out or "E_mpc - E_full" in out)
     import json
+
     s = json.loads((tmp_path / "full" / "summary.json").read_text())
     assert s["horizon"] == "full" and s["solver_status"] == {"Solve_Succeeded": 1}
     assert s["energy_full_J"] <= s["energy_mpc_J"] + 1e-3 and s["E_mpc_minus_E_full_J"] >= -1e-3
@@ -423,8 +463,8 @@ def test_extended_shift_puts_the_new_last_interval_on_the_path(short, formulatio
     (qd constant, so tau = c(q, qd) - g(q); ``paper``: at the interval's end): its servo residual
     and its velocity-dynamics residual are then zero, where the repeated copy stands still while
     the reference moves on."""
-    from poseopt.methods.ik import IKTerms
-    from poseopt.methods.mppo import SERVO_SCALE
+    from poseopt.ik.common import IKTerms
+    from poseopt.ocp.horizon_nlp import SERVO_SCALE
 
     settings = dataclasses.replace(short.mppo, formulation=formulation)
     nlp = build_horizon_nlp(short.robot, short.drives, settings)
@@ -440,7 +480,7 @@ def test_extended_shift_puts_the_new_last_interval_on_the_path(short, formulatio
 
     def last_rows(w):
         rows = np.asarray(g(w, p)).ravel()[-per:]
-        return rows[n * d: 2 * n * d], rows[servo_rows] / SERVO_SCALE
+        return rows[n * d : 2 * n * d], rows[servo_rows] / SERVO_SCALE
 
     _, servo_repeat = last_rows(plan)
     dyn_qd, servo = last_rows(task.extend(terms, plan, t0))
@@ -459,8 +499,8 @@ def test_after_the_tasks_end_only_the_losses_count(short, rng):
     f(after_end = e_k) - f(0) is minus the Radau quadrature of P_mech over interval k.  With P_w
     there, a plan could still earn by creeping lower between rest boundaries (seen on the
     reference end: 10 J over a horizon, and steps near the end time failing)."""
-    from poseopt.methods.mppo import COST_SCALE
-    from poseopt.methods.ik import IKTerms
+    from poseopt.ik.common import IKTerms
+    from poseopt.ocp.horizon_nlp import COST_SCALE
 
     settings = dataclasses.replace(short.mppo, torque_smoothing=0.0, terminal_cost="none")
     nlp = build_horizon_nlp(short.robot, short.drives, settings)
@@ -471,10 +511,11 @@ def test_after_the_tasks_end_only_the_losses_count(short, rng):
     p0 = task.step(np.concatenate([q0, np.zeros(short.robot.n)]), 0.0, np.zeros(short.robot.n), None)[0]
     xs, us = nlp.unpack(x)
     n, k = nlp.n, 3
-    mech = sum(settings.h * nlp.colloc.B[j] * float(short.drives.power(us[k, j], xs[k, j, n:2 * n])[2])
-               for j in range(nlp.d))
+    mech = sum(
+        settings.h * nlp.colloc.B[j] * float(short.drives.power(us[k, j], xs[k, j, n : 2 * n])[2]) for j in range(nlp.d)
+    )
     after = 2 * n + 2 * nlp.N * nlp.d + 2 + n  # x0, references, hold, credit, last control: then after_end
-    assert np.all(p0[after: after + nlp.N] == 0.0)
+    assert np.all(p0[after : after + nlp.N] == 0.0)
     p1 = p0.copy()
     p1[after + k] = 1.0
     assert float(f(x, p1) - f(x, p0)) == pytest.approx(-mech, rel=1e-9, abs=1e-9)
@@ -505,7 +546,7 @@ def test_with_the_end_credit_ending_low_earns_nothing(short):
     horizons minimise E - dV.  One horizon from rest at the path's end, the task ending two
     intervals later: without the credit the plan drops the arm to regenerate before the rest
     time (E counts it); with it, it does not."""
-    from poseopt.methods.ik import IKTerms
+    from poseopt.ik.common import IKTerms
 
     q_end = poseopt.run(short, "ik").trajectory.q[-1]  # rail and arm; the hexapod centred
     n = short.robot.n
@@ -518,10 +559,10 @@ def test_with_the_end_credit_ending_low_earns_nothing(short):
         task = FixedTiming(nlp, short.path, short.timing)
         task.rest_from = t_end + 2 * short.mppo.h
         p, lbx, ubx = task.step(x_end, t_end, task.rest_control(x_end), None)
-        credit_on, after = p[2 * n + 2 * nlp.N * nlp.d + 1], p[2 * n + 2 * nlp.N * nlp.d + 2 + n:]
+        credit_on, after = p[2 * n + 2 * nlp.N * nlp.d + 1], p[2 * n + 2 * nlp.N * nlp.d + 2 + n :]
         assert credit_on == (credit == "stored") and after.any() == (credit == "none")
         sol = IpoptSolver(nlp).solve(task.cold_guess(IKTerms(short.robot), x_end, t_end), p, lbx, ubx)
-        assert sol.success, (credit, sol.status)
+        assert sol.success, (credit, sol.detail)
         ends[credit] = V(nlp.unpack(sol.x)[0][1, -1, :n]) - V(x_end[:n])  # dV up to the rest time
     assert ends["none"] < -50.0  # regenerating: the arm dropped within 0.1 s
     assert ends["stored"] > -5.0
@@ -532,8 +573,8 @@ def test_insert_shift_keeps_the_horizons_ending_and_lands_nearer_the_next_optimu
     horizon's last two intervals, shaped by the terminal cost, stay at its end), the same for the
     multipliers; and it lies nearer the next step's optimum than repeating the last interval,
     where it differs most: over the horizon's last intervals."""
-    from poseopt.methods.ik import IKTerms
-    from poseopt.methods.mppo import KEEP_END
+    from poseopt.ik.common import IKTerms
+    from poseopt.ocp.horizon_nlp import KEEP_END
 
     settings = short.mppo
     assert settings.shift == "insert" and KEEP_END == 2
@@ -541,7 +582,7 @@ def test_insert_shift_keeps_the_horizons_ending_and_lands_nearer_the_next_optimu
     big_n, per = nlp.N, nlp.per_interval
     w = np.arange(big_n * per, dtype=float)
     b = w.reshape(big_n, per)
-    expected = np.vstack([b[1:big_n - 2], b[big_n - 3], b[big_n - 2:]])
+    expected = np.vstack([b[1 : big_n - 2], b[big_n - 3], b[big_n - 2 :]])
     assert np.array_equal(nlp.shift(w).reshape(big_n, per), expected)
     repeat = build_horizon_nlp(short.robot, short.drives, dataclasses.replace(settings, shift="repeat"))
     assert np.array_equal(repeat.shift(w).reshape(big_n, per), np.vstack([b[1:], b[-1:]]))
@@ -553,15 +594,25 @@ def test_insert_shift_keeps_the_horizons_ending_and_lands_nearer_the_next_optimu
     sol = None
     for step in range(6):  # to mid-motion, as the loop does it
         p, lbx, ubx = task.step(x, step * h, u_prev, None)
-        sol = (solver.solve(task.cold_guess(terms, x, 0.0), p, lbx, ubx) if sol is None else
-               solver.solve(nlp.shift(sol.x), p, lbx, ubx, nlp.shift(sol.lam_x),
-                            nlp.shift(sol.lam_g, per=nlp.constraints_per_interval)))
+        sol = (
+            solver.solve(task.cold_guess(terms, x, 0.0), p, lbx, ubx)
+            if sol is None
+            else solver.solve(
+                nlp.shift(sol.x),
+                p,
+                lbx,
+                ubx,
+                nlp.shift(sol.lam_x),
+                nlp.shift(sol.lam_g, per=nlp.constraints_per_interval),
+            )
+        )
         assert sol.success
         xs, us = nlp.unpack(sol.x)
         x, u_prev = xs[0, -1].copy(), us[0, -1].copy()
     p, lbx, ubx = task.step(x, 6 * h, u_prev, None)
-    nxt = solver.solve(nlp.shift(sol.x), p, lbx, ubx, nlp.shift(sol.lam_x),
-                       nlp.shift(sol.lam_g, per=nlp.constraints_per_interval))
+    nxt = solver.solve(
+        nlp.shift(sol.x), p, lbx, ubx, nlp.shift(sol.lam_x), nlp.shift(sol.lam_g, per=nlp.constraints_per_interval)
+    )
     assert nxt.success
     tail = slice(-3 * per, None)
     insert_gap = np.abs(nlp.shift(sol.x) - nxt.x)[tail].max()
@@ -595,7 +646,7 @@ def test_the_end_phase_starts_from_the_cheaper_of_the_warm_and_a_cold_plan(short
     run = run_receding(nlp, solver, FixedTiming(nlp, short.path, short.timing), np.concatenate([q0, np.zeros(nlp.n)]))
     first = next(i for i, ((_, lbx, ubx, warm), _) in enumerate(solver.solves) if warm and np.any(lbx == ubx))
     (p, lbx, ubx, _), warm_sol = solver.solves[first]
-    record = run.end_phase_start
+    record = run.stats.end_phase_start
     step = round(record["t_s"] / settings.h)
     _, before_lbx, before_ubx, _ = solver.solves[first - 1][0]
     assert not np.any(before_lbx == before_ubx)  # (the step before: no rest required yet)
@@ -630,13 +681,13 @@ def test_end_phase_follow_applies_its_plan_which_every_later_step_would_accept(s
     x0 = np.concatenate([q0, np.zeros(nlp.n)])
     task = FixedTiming(nlp, short.path, short.timing)
     run = run_receding(nlp, solver, task, x0)
-    step = round(run.end_phase_start["t_s"] / settings.h)
+    step = round(run.stats.end_phase_start["t_s"] / settings.h)
     end_solves = [sol for (_, lbx, ubx, _), sol in solver.solves if np.any(lbx == ubx)]
     assert len(end_solves) == 2  # the end phase's first step, warm and cold; then no solve at all
-    plan = end_solves[0 if run.end_phase_start["kept"] == "warm" else 1]
+    plan = end_solves[0 if run.stats.end_phase_start["kept"] == "warm" else 1]
     xs, us = nlp.unpack(plan.x)
     followed = len(run.states) - step - 1
-    assert run.end_phase_followed == followed > 0
+    assert run.stats.end_phase_followed == followed > 0
     for k in range(followed + 1):  # bit for bit the plan's intervals
         assert np.array_equal(run.states[step + k][1:], xs[k]) and np.array_equal(run.torques[step + k], us[k])
     assert run.at_rest and run.path_end_time == pytest.approx(short.timing.duration)
@@ -644,8 +695,10 @@ def test_end_phase_follow_applies_its_plan_which_every_later_step_would_accept(s
     at_rest = xs[-1, -1]  # the plan's end: rest in the end pose, held by tau = -g(q)
     hold = holding_torques(nlp, np.tile(at_rest[: nlp.n], (1, nlp.d, 1)))
     for k in range(1, followed + 1):  # what step + k would have been asked: the rest of the plan, then rest
-        tail = nlp.pack(np.concatenate([xs[k:], np.tile(at_rest, (k, nlp.d, 1))]),
-                        np.concatenate([us[k:], np.tile(hold, (k, 1, 1))]))
+        tail = nlp.pack(
+            np.concatenate([xs[k:], np.tile(at_rest, (k, nlp.d, 1))]),
+            np.concatenate([us[k:], np.tile(hold, (k, 1, 1))]),
+        )
         x_k = run.states[step + k][0]
         u_prev = run.torques[step + k - 1][-1]
         p, lbx, ubx = task.step(x_k, (step + k) * settings.h, u_prev, tail)

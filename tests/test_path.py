@@ -1,4 +1,5 @@
 """The reference path p(s) and the timing law s(t)."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -39,7 +40,9 @@ def test_derivatives_are_derivatives(path):
     s = np.linspace(0.01, path.length - 0.01, 2000)
     h = 1e-6
     assert np.allclose(path.tangent(s), (path.position(s + h) - path.position(s - h)) / (2 * h), atol=1e-5)
-    assert np.allclose(path.curvature_vector(s), (path.tangent(s + h) - path.tangent(s - h)) / (2 * h), atol=1e-2, rtol=1e-4)
+    assert np.allclose(
+        path.curvature_vector(s), (path.tangent(s + h) - path.tangent(s - h)) / (2 * h), atol=1e-2, rtol=1e-4
+    )
 
 
 def test_casadi_spline_matches_scipy(path):

@@ -1,4 +1,5 @@
 """Solver faults, Ctrl-C, reuse of finished results and determinism (issue 7, items 3-5)."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -21,12 +22,20 @@ import pytest
 import poseopt
 from poseopt import api
 from poseopt.cli import main
-from poseopt.methods.collocation import Collocation
+from poseopt.ocp.collocation import Collocation
+from poseopt.solvers.ipopt import IpoptSolver
 
-ik_module = importlib.import_module("poseopt.methods.ik")
+ik_module = importlib.import_module("poseopt.ik.pseudo_inverse")
 mppo_module = importlib.import_module("poseopt.methods.mppo")  # the module, not the function it exports
-TIMING_KEYS = {"solve_time_s", "step_ms", "mpc_step_ms", "mpc_solve_time_s", "offline_solve_time_s", "end_phase_solve_s",
-               "step_cpu_ms"}
+TIMING_KEYS = {
+    "solve_time_s",
+    "step_ms",
+    "mpc_step_ms",
+    "mpc_solve_time_s",
+    "offline_solve_time_s",
+    "end_phase_solve_s",
+    "step_cpu_ms",
+}
 
 
 def _summary(folder: Path) -> dict:
@@ -49,16 +58,21 @@ def _sigint_once(args: list[str], steps: dict[str, int], timeout: float) -> tupl
     ``steps`` shows at least that many steps done (or never, if it ends first or within 240 s);
     its exit code (waited for up to ``timeout`` s) and everything it wrote to stderr."""
     env = dict(os.environ, POSEOPT_PROGRESS="1")
-    proc = subprocess.Popen([sys.executable, "-m", "poseopt.cli", *args], stderr=subprocess.PIPE,
-                            stdout=subprocess.PIPE, env=env)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "poseopt.cli", *args], stderr=subprocess.PIPE, stdout=subprocess.PIPE, env=env
+    )
     seen: list[bytes] = []
     reader = threading.Thread(target=lambda: seen.extend(iter(lambda: proc.stderr.read(1), b"")), daemon=True)
     reader.start()
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline and proc.poll() is None:
         text = b"".join(seen).decode(errors="replace")
-        done = {m: max([int(k) for k in re.findall(rf"(?<![\w-]){re.escape(m)}: steps:[^|]*\|[^|]*\|\s*(\d+)/", text)]
-                       or [0]) for m in steps}
+        done = {
+            m: max(
+                [int(k) for k in re.findall(rf"(?<![\w-]){re.escape(m)}: steps:[^|]*\|[^|]*\|\s*(\d+)/", text)] or [0]
+            )
+            for m in steps
+        }
         if all(done[m] >= n for m, n in steps.items()):
             proc.send_signal(signal.SIGINT)
             break
@@ -72,8 +86,9 @@ def _sigint_once(args: list[str], steps: dict[str, int], timeout: float) -> tupl
 def test_ctrl_c_during_mppo_keeps_the_applied_steps(short_scenario, tmp_path, monkeypatch, capsys, solver):
     """SIGINT during the 5th step's solve (real-time iterations, the default, or IPOPT's): the
     solve is aborted, steps 0-3 are written, exit 130."""
-    from poseopt.methods.rti import RealTimeIteration
-    cls = RealTimeIteration if solver == "rti" else mppo_module.IpoptSolver
+    from poseopt.solvers.rti import RealTimeIteration
+
+    cls = RealTimeIteration if solver == "rti" else IpoptSolver
     real, calls = cls.solve, []
 
     def solve(self, *args, **kwargs):
@@ -115,8 +130,7 @@ def test_ctrl_c_during_ik_keeps_the_samples_done(short_scenario, tmp_path, monke
 
 
 @pytest.mark.parametrize("method", ["ik", "mppo"])
-def test_ctrl_c_after_the_run_has_ended_still_writes_it_whole(short_scenario, tmp_path, monkeypatch, capsys,
-                                                               method):
+def test_ctrl_c_after_the_run_has_ended_still_writes_it_whole(short_scenario, tmp_path, monkeypatch, capsys, method):
     """SIGINT while a finished run is evaluated (its loop done, nothing written yet): the result is
     written whole (status ok, every sample), no figures, exit 130 -- before, that second lost the
     run ("interrupted before anything was finished").  And a SIGINT during the set-up, before any
@@ -190,8 +204,7 @@ def _poisoned_gravity(robot, y_limit: float) -> ca.Function:
     return ca.Function("gravity", [q], [ca.if_else(tcp_y > y_limit, ca.DM.nan(robot.n), robot.gravity(q))])
 
 
-def test_nan_from_a_model_function_stops_the_run_with_a_clear_status(short_scenario, tmp_path, monkeypatch,
-                                                                        capsys):
+def test_nan_from_a_model_function_stops_the_run_with_a_clear_status(short_scenario, tmp_path, monkeypatch, capsys):
     real = mppo_module.build_horizon_nlp
 
     def build(robot, drives, settings):
@@ -243,8 +256,9 @@ def test_compare_recomputes_what_is_interrupted_stale_or_asked_for(compared, tmp
     s = _summary(out / "ik")
     (out / "ik" / "summary.json").write_text(json.dumps({**s, "poseopt_version": "0.0.0"}))
     ran: list[str] = []
-    monkeypatch.setattr(api, "run", lambda sc, method, **k: ran.append(method) or read_result(compared.out / method, sc,
-                                                                                            method))
+    monkeypatch.setattr(
+        api, "run", lambda sc, method, **k: ran.append(method) or read_result(compared.out / method, sc, method)
+    )
     assert main(["compare", str(compared.scenario), "--out", str(out), "--jobs", "1"]) == 0  # in this process
     assert ran == ["ik", "energy-ik", "mppo-3joint"]
     assert _summary(out / "energy-ik")["status"] == "ok"  # rewritten
@@ -286,7 +300,8 @@ def test_ctrl_c_in_compare_keeps_the_table_of_what_is_done(compared, tmp_path, m
     shutil.copytree(compared.out, out)
     s = _summary(out / "smppo")
     (out / "smppo" / "summary.json").write_text(json.dumps({**s, "status": "interrupted"}))  # to be redone
-    from poseopt.methods.rti import RealTimeIteration  # (the default step solver: one solve a step)
+    from poseopt.solvers.rti import RealTimeIteration  # (the default step solver: one solve a step)
+
     real, calls = RealTimeIteration.solve, []
 
     def solve(self, *args, **kwargs):
@@ -329,7 +344,7 @@ def test_an_interrupt_casadi_wraps_in_a_runtime_error_is_taken_as_ctrl_c():
     a RuntimeError naming the KeyboardInterrupt the handler raised (seen in a compare worker): an
     abortable block takes it as the Ctrl-C it is; any other RuntimeError, or one without a
     pending Ctrl-C, still propagates."""
-    from poseopt.interrupt import trap
+    from poseopt.runtime.interrupt import trap
 
     with trap() as ctrl_c:
         with ctrl_c.abortable():
@@ -343,8 +358,9 @@ def test_an_interrupt_casadi_wraps_in_a_runtime_error_is_taken_as_ctrl_c():
                 raise RuntimeError(text)
 
 
-def test_an_interrupt_casadi_wraps_before_any_step_ends_the_run_as_interrupted(short_scenario, tmp_path,
-                                                                               monkeypatch, capsys):
+def test_an_interrupt_casadi_wraps_before_any_step_ends_the_run_as_interrupted(
+    short_scenario, tmp_path, monkeypatch, capsys
+):
     def building(*args, **kwargs):  # Ctrl-C while CasADi builds a solver, outside any abortable block
         raise RuntimeError("Error in Function::Function for 'mppo_horizon' [IpoptInterface]: KeyboardInterrupt")
 

@@ -1,5 +1,6 @@
 """Real-time iterations (``solver = "rti"``, methods/rti.py): Newton steps on the horizon NLP's
 barrier KKT system, against IPOPT on the same NLPs, on a short path with a small horizon."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -9,18 +10,20 @@ import casadi as ca
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from conftest import SHORT_PATH
 
 import poseopt
 from poseopt.feasibility import start_pose
-from poseopt.methods.ik import IKTerms
-from poseopt.methods.mppo import IpoptSolver, build_horizon_nlp
-from poseopt.methods.receding import FixedTiming, run_receding
-from poseopt.methods.rti import DUAL_REG, PRIMAL_REG, RTI_DUAL_TAIL, RTI_MU, RTI_STATUS, RealTimeIteration
-from poseopt.methods.smppo import ScaledTiming
+from poseopt.ik.common import IKTerms
+from poseopt.mpc.fixed_timing import FixedTiming
+from poseopt.mpc.loop import run_receding
+from poseopt.mpc.scaled_timing import ScaledTiming
+from poseopt.ocp.transcription import build_horizon_nlp
+from poseopt.solvers.base import SolveStatus
+from poseopt.solvers.ipopt import IpoptSolver
+from poseopt.solvers.rti import DUAL_REG, PRIMAL_REG, RTI_DUAL_TAIL, RTI_MU, RTI_STATUS, RealTimeIteration
 
-from conftest import SHORT_PATH
-
-rti_module = importlib.import_module("poseopt.methods.rti")
+rti_module = importlib.import_module("poseopt.solvers.rti")
 
 SETTINGS = {"horizon": 16, "h": 0.025, "degree": 3}
 
@@ -29,10 +32,13 @@ SETTINGS = {"horizon": 16, "h": 0.025, "degree": 3}
 def short(tmp_path_factory):
     folder = tmp_path_factory.mktemp("rti")
     (folder / "p.csv").write_text(SHORT_PATH)
-    (folder / "s.toml").write_text('base = "paper"\n[path]\nwaypoints = "p.csv"\n[timing]\nduration = 3.0\nramp = 0.5\n')
+    (folder / "s.toml").write_text(
+        'base = "paper"\n[path]\nwaypoints = "p.csv"\n[timing]\nduration = 3.0\nramp = 0.5\n'
+    )
     sc = poseopt.load_scenario(folder / "s.toml")
-    return dataclasses.replace(sc, mppo=dataclasses.replace(sc.mppo, **SETTINGS),
-                               smppo=dataclasses.replace(sc.smppo, **SETTINGS))
+    return dataclasses.replace(
+        sc, mppo=dataclasses.replace(sc.mppo, **SETTINGS), smppo=dataclasses.replace(sc.smppo, **SETTINGS)
+    )
 
 
 def _warm_step(nlp, task, x, steps: int = 6):
@@ -46,8 +52,13 @@ def _warm_step(nlp, task, x, steps: int = 6):
         p, lbx, ubx = task.step(x, step * h, u_prev, plan)
         if step == steps:
             return p, lbx, ubx, plan, nlp.shift(sol.lam_x), nlp.shift(sol.lam_g, per=nlp.constraints_per_interval)
-        sol = (solver.solve(task.cold_guess(terms, x, 0.0), p, lbx, ubx) if sol is None else
-               solver.solve(plan, p, lbx, ubx, nlp.shift(sol.lam_x), nlp.shift(sol.lam_g, per=nlp.constraints_per_interval)))
+        sol = (
+            solver.solve(task.cold_guess(terms, x, 0.0), p, lbx, ubx)
+            if sol is None
+            else solver.solve(
+                plan, p, lbx, ubx, nlp.shift(sol.lam_x), nlp.shift(sol.lam_g, per=nlp.constraints_per_interval)
+            )
+        )
         assert sol.success
         xs, us = nlp.unpack(sol.x)
         x, u_prev = xs[0, -1].copy(), us[0, -1].copy()
@@ -81,8 +92,9 @@ def test_the_kkt_matrix_in_its_fixed_pattern_is_the_newton_matrix(fixed_timing, 
     _, _, jac, hess = rti._terms(w, p, lam)
     upper = rti.kkt(hess, jac, sigma, diag_g).toarray()
     lam_s = ca.SX.sym("lam", m)
-    plain = ca.Function("plain", [nlp.x, nlp.p, lam_s],
-                        [ca.hessian(nlp.f + ca.dot(lam_s, nlp.g), nlp.x)[0], ca.jacobian(nlp.g, nlp.x)])
+    plain = ca.Function(
+        "plain", [nlp.x, nlp.p, lam_s], [ca.hessian(nlp.f + ca.dot(lam_s, nlp.g), nlp.x)[0], ca.jacobian(nlp.g, nlp.x)]
+    )
     big_w, big_j = (np.asarray(ca.DM(v).full()) for v in plain(w, p, lam))
     full = np.block([[big_w + np.diag(sigma), big_j.T], [big_j, -np.diag(diag_g)]])
     assert np.allclose(upper, np.triu(upper))
@@ -97,7 +109,8 @@ def test_newton_steps_converge_superlinearly_to_ipopts_optimum(fixed_timing):
     nlp, task, x0 = fixed_timing
     p, lbx, ubx, plan, lam_x, lam_g = _warm_step(nlp, task, x0)
     exact = IpoptSolver(nlp, {"tol": 1e-10, "mu_target": RTI_MU, "mu_strategy": "monotone"}).solve(
-        plan, p, lbx, ubx, lam_x, lam_g)
+        plan, p, lbx, ubx, lam_x, lam_g
+    )
     assert exact.success
     rti = RealTimeIteration(nlp)
     w, lam, z_l, z_u, iterations, violation = rti.newton(plan, p, lbx, ubx, lam_x, lam_g, max_iter=10, until_near=False)
@@ -169,13 +182,15 @@ def test_an_applied_newton_step_is_stationary_to_the_dual_tolerance(short):
     p, lbx, ubx, plan, lam_x, lam_g = _warm_step(nlp, task, x0)
     rti = RealTimeIteration(nlp)
     sol = rti.solve(plan, p, lbx, ubx, lam_x, lam_g)
-    assert sol.status == RTI_STATUS and sol.iterations >= 1
+    assert sol.detail == RTI_STATUS and sol.iterations >= 1
     grad_l = rti._terms(sol.x, p, sol.lam_g)[0]
     head = nlp.x.numel() - RTI_DUAL_TAIL * nlp.per_interval
     assert np.abs((grad_l + sol.lam_x)[:head]).max() <= tol  # (lam_x = z_u - z_l)
-    plain = RealTimeIteration(build_horizon_nlp(short.robot, short.drives, dataclasses.replace(settings, rti_dual_tol=0.0)))
+    plain = RealTimeIteration(
+        build_horizon_nlp(short.robot, short.drives, dataclasses.replace(settings, rti_dual_tol=0.0))
+    )
     first = plain.solve(plan, p, lbx, ubx, lam_x, lam_g)  # the constraints alone: fewer Newton steps
-    assert first.status == RTI_STATUS and first.iterations <= sol.iterations
+    assert first.detail == RTI_STATUS and first.iterations <= sol.iterations
 
 
 def test_the_time_scaled_steps_keep_the_path_parameter_going_forward(short, scaled_timing):
@@ -188,9 +203,9 @@ def test_the_time_scaled_steps_keep_the_path_parameter_going_forward(short, scal
     task.max_steps = 40
     rti = RealTimeIteration(nlp)
     run = run_receding(nlp, rti, task, x0, label="smppo")
-    assert len(run.states) == 40 and not run.fallback_steps
+    assert len(run.states) == 40 and not run.stats.fallback_steps
     # every warm step: Newton steps, or IPOPT where they fell back
-    assert run.status[RTI_STATUS] + rti.fallbacks + rti.end_phase == 40 - 1
+    assert run.stats.status[RTI_STATUS] + rti.fallbacks + rti.end_phase == 40 - 1
     s = np.concatenate([st[:, 2 * nlp.n] for st in run.states])
     sd = np.concatenate([st[:, 2 * nlp.n + 1] for st in run.states])
     assert np.all(np.diff(s) >= -1e-9) and s[-1] > 0.0
@@ -204,8 +219,10 @@ def runs(short):
     (which takes away the end phase's two-way choice between ending high and ending low, where two
     near-equal plans can end a run in either: docs/method-c.md)."""
     stored = dataclasses.replace(short.mppo, end_credit="stored")
-    return (poseopt.run(dataclasses.replace(short, mppo=dataclasses.replace(stored, solver="ipopt")), "mppo"),
-            poseopt.run(dataclasses.replace(short, mppo=dataclasses.replace(stored, solver="rti")), "mppo"))
+    return (
+        poseopt.run(dataclasses.replace(short, mppo=dataclasses.replace(stored, solver="ipopt")), "mppo"),
+        poseopt.run(dataclasses.replace(short, mppo=dataclasses.replace(stored, solver="rti")), "mppo"),
+    )
 
 
 def test_a_run_of_real_time_iterations_holds_the_path_and_matches_ipopts_energy(short, runs):
@@ -258,7 +275,7 @@ class _PartlyFeasiblePlanThenFailures(IpoptSolver):
         if self.task.steps == 2:
             return dataclasses.replace(sol, feasible_intervals=2)
         if self.task.steps in (3, 4):
-            return dataclasses.replace(sol, status="Injected_Failure", success=False)
+            return dataclasses.replace(sol, status=SolveStatus.FAILED, detail="Injected_Failure")
         return sol
 
 
@@ -270,7 +287,7 @@ def test_a_fallback_applies_only_the_intervals_of_the_last_plan_that_meet_the_co
     task = _StepCounting(nlp, short.path, short.timing)
     task.max_steps = 8
     run = run_receding(nlp, _PartlyFeasiblePlanThenFailures(nlp, task), task, x0)
-    assert run.fallback_steps == [3, 4] and run.unconverged_steps == [4]
+    assert run.stats.fallback_steps == [3, 4] and run.stats.unconverged_steps == [4]
     assert len(run.states) == 8  # (an IPOPT plan, all feasible, would have been applied at step 4 too)
 
 
@@ -285,7 +302,7 @@ def test_a_plan_to_fall_back_on_is_firmed_up_to_a_feasible_one_holding_its_appli
     rti = RealTimeIteration(dataclasses.replace(nlp, settings=dataclasses.replace(nlp.settings, rti_dual_tol=0.0)))
     rti.max_iter = 1
     sol = rti.solve(plan, p, lbx, ubx, lam_x, lam_g)
-    assert sol.status == RTI_STATUS and sol.feasible_intervals < nlp.N
+    assert sol.detail == RTI_STATUS and sol.feasible_intervals < nlp.N
     firm = rti.firm_up(sol)
     assert firm is not None and firm.success and firm.feasible_intervals is None and rti.firmed == 1
     held = nlp.per_interval
@@ -317,7 +334,9 @@ def test_a_plan_is_firmed_up_from_an_earlier_step_when_the_last_steps_nlp_fails(
     def first_fails(*args):
         calls.append(1)
         sol = converge(*args)
-        return dataclasses.replace(sol, success=False, status="Injected_Failure") if len(calls) == 1 else sol
+        return (
+            dataclasses.replace(sol, status=SolveStatus.FAILED, detail="Injected_Failure") if len(calls) == 1 else sol
+        )
 
     rti.ipopt.solve = first_fails
     firm = rti.firm_up(plan)
@@ -371,8 +390,8 @@ def test_a_newton_plan_that_would_fix_the_end_is_converged_first(short, fixed_ti
     rti.solve, rti.firm_up = recording_solve, recording_firm_up
     run = run_receding(nlp, rti, task, x0)
     p7, lbx7, ubx7, last = solved[7]
-    assert last.status == RTI_STATUS and last.feasible_intervals is not None  # a Newton step's plan
-    assert len(firmed) == 1 and run.end_checked == 1 and rti.firmed == 0
+    assert last.detail == RTI_STATUS and last.feasible_intervals is not None  # a Newton step's plan
+    assert len(firmed) == 1 and run.stats.end_checked == 1 and rti.firmed == 0
     plan, converge, firm = firmed[0]
     assert plan is last and converge and firm is not None and firm.success and firm.feasible_intervals is None
     per = nlp.per_interval

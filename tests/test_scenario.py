@@ -1,4 +1,5 @@
 """Scenario files: merging onto a base, and a one-line error for each kind of bad input."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -25,7 +26,9 @@ def test_builtin_scenario_is_the_spec(paper):
 
 def test_derived_scenario_changes_only_what_it_lists(tmp_path, paper):
     f = tmp_path / "heavy.toml"
-    f.write_text(PAPER + "[robot.bodies.cart]\nmass = 900.0\n[timing]\nduration = 12.0\n[drives]\nka = { rail = 2e-5 }\n")
+    f.write_text(
+        PAPER + "[robot.bodies.cart]\nmass = 900.0\n[timing]\nduration = 12.0\n[drives]\nka = { rail = 2e-5 }\n"
+    )
     sc = poseopt.load_scenario(f)
     assert sc.name == "heavy" and sc.timing.duration == 12.0
     assert sc.drives.ka == (2e-5,) + (1e-5,) * 4
@@ -47,25 +50,69 @@ def test_waypoint_csv_is_relative_to_the_toml_file(tmp_path):
 GOOD_CSV = "x,y\n1.5,0.8\n1.8,0.8\n"
 # (toml text, csv text or None, fragments the one-line message must contain)
 BAD = {
-    "malformed toml": ("base = \"paper\"\n[robot\n", None, ["malformed TOML"]),
+    "malformed toml": ('base = "paper"\n[robot\n', None, ["malformed TOML"]),
     "unknown top key": (PAPER + "colour = 3\n", None, ["colour", "unknown key"]),
-    "unknown joint key": (PAPER + "[robot.joints.elbow]\nlength = 1.2\n", None, ["robot.joints.elbow.length", "unknown key"]),
+    "unknown joint key": (
+        PAPER + "[robot.joints.elbow]\nlength = 1.2\n",
+        None,
+        ["robot.joints.elbow.length", "unknown key"],
+    ),
     "unknown method": (PAPER + "[methods.fast]\nx = 1\n", None, ["methods.fast", "unknown key"]),
-    "wrong type": (PAPER + '[robot.bodies.cart]\nmass = "heavy"\n', None, ["robot.bodies.cart.mass", "must be a number"]),
+    "wrong type": (
+        PAPER + '[robot.bodies.cart]\nmass = "heavy"\n',
+        None,
+        ["robot.bodies.cart.mass", "must be a number"],
+    ),
     "bool as number": (PAPER + "[timing]\nduration = true\n", None, ["timing.duration", "must be a number"]),
     "nan mass": (PAPER + "[robot.bodies.link1]\nmass = nan\n", None, ["robot.bodies.link1.mass", "finite"]),
     "inf effort": (PAPER + "[robot.joints.rail]\nmax_effort = inf\n", None, ["robot.joints.rail.max_effort", "finite"]),
     "zero mass": (PAPER + "[robot.bodies.link2]\nmass = 0.0\n", None, ["robot.bodies.link2.mass", "> 0 kg", "got 0"]),
     "negative mass": (PAPER + "[robot.bodies.cart]\nmass = -800.0\n", None, ["robot.bodies.cart.mass", "> 0 kg"]),
-    "negative inertia": (PAPER + "[robot.bodies.link1]\ninertia = -1.0\n", None, ["robot.bodies.link1.inertia", ">= 0"]),
-    "zero link length": (PAPER + "[robot.joints.elbow]\norigin = [0.0, 0.0]\n", None, ["robot.joints.elbow.origin", "link length", "> 0 m"]),
-    "inverted range": (PAPER + "[robot.joints.elbow]\nrange = [-0.05, -2.8]\n", None, ["robot.joints.elbow.range", "lower < upper"]),
-    "empty range": (PAPER + "[robot.joints.rail]\nrange = [1.0, 1.0]\n", None, ["robot.joints.rail.range", "lower < upper"]),
-    "range not a pair": (PAPER + "[robot.joints.rail]\nrange = [1.0]\n", None, ["robot.joints.rail.range", "list of 2"]),
-    "bad joint type": (PAPER + '[robot.joints.rail]\ntype = "spherical"\n', None, ["robot.joints.rail.type", "'revolute'"]),
-    "non-unit axis": (PAPER + "[robot.joints.rail]\naxis = [2.0, 0.0]\n", None, ["robot.joints.rail.axis", "unit vector"]),
-    "body on unknown joint": (PAPER + '[robot.bodies.cart]\njoint = "wrist"\n', None, ["robot.bodies.cart.joint", "wrist"]),
-    "zero speed": (PAPER + "[robot.joints.shoulder]\nmax_speed = 0\n", None, ["robot.joints.shoulder.max_speed", "> 0 rad/s"]),
+    "negative inertia": (
+        PAPER + "[robot.bodies.link1]\ninertia = -1.0\n",
+        None,
+        ["robot.bodies.link1.inertia", ">= 0"],
+    ),
+    "zero link length": (
+        PAPER + "[robot.joints.elbow]\norigin = [0.0, 0.0]\n",
+        None,
+        ["robot.joints.elbow.origin", "link length", "> 0 m"],
+    ),
+    "inverted range": (
+        PAPER + "[robot.joints.elbow]\nrange = [-0.05, -2.8]\n",
+        None,
+        ["robot.joints.elbow.range", "lower < upper"],
+    ),
+    "empty range": (
+        PAPER + "[robot.joints.rail]\nrange = [1.0, 1.0]\n",
+        None,
+        ["robot.joints.rail.range", "lower < upper"],
+    ),
+    "range not a pair": (
+        PAPER + "[robot.joints.rail]\nrange = [1.0]\n",
+        None,
+        ["robot.joints.rail.range", "list of 2"],
+    ),
+    "bad joint type": (
+        PAPER + '[robot.joints.rail]\ntype = "spherical"\n',
+        None,
+        ["robot.joints.rail.type", "'revolute'"],
+    ),
+    "non-unit axis": (
+        PAPER + "[robot.joints.rail]\naxis = [2.0, 0.0]\n",
+        None,
+        ["robot.joints.rail.axis", "unit vector"],
+    ),
+    "body on unknown joint": (
+        PAPER + '[robot.bodies.cart]\njoint = "wrist"\n',
+        None,
+        ["robot.bodies.cart.joint", "wrist"],
+    ),
+    "zero speed": (
+        PAPER + "[robot.joints.shoulder]\nmax_speed = 0\n",
+        None,
+        ["robot.joints.shoulder.max_speed", "> 0 rad/s"],
+    ),
     "duration below ramps": (PAPER + "[timing]\nduration = 1.5\n", None, ["timing.duration", ">= 2 ramps"]),
     "negative duration": (PAPER + "[timing]\nduration = -4.0\n", None, ["timing.duration", "> 0 s"]),
     "alpha above 1": (PAPER + "[methods.ik]\nalpha = 1.5\n", None, ["methods.ik.alpha", "<= 1"]),
@@ -74,36 +121,88 @@ BAD = {
     "start unknown joint": (PAPER + "[start]\nq = { wrist = 0.0 }\n", None, ["start.q.wrist", "unknown key"]),
     "unknown additional joint": (PAPER + '[robot]\nadditional_joints = ["hexa"]\n', None, ["robot.additional_joints"]),
     "unknown base": ('base = "nothere"\n', None, ["nothere", "no such file"]),
-    "both path kinds": (PAPER + '[path]\nwaypoints = "p.csv"\nreference = "iso9283"\n', GOOD_CSV, ["path.waypoints", "not both"]),
-    "missing csv": (PAPER + '[path]\nwaypoints = "missing.csv"\n', None, ["path.waypoints", "missing.csv", "no such file"]),
+    "both path kinds": (
+        PAPER + '[path]\nwaypoints = "p.csv"\nreference = "iso9283"\n',
+        GOOD_CSV,
+        ["path.waypoints", "not both"],
+    ),
+    "missing csv": (
+        PAPER + '[path]\nwaypoints = "missing.csv"\n',
+        None,
+        ["path.waypoints", "missing.csv", "no such file"],
+    ),
     "empty csv": (PAPER + '[path]\nwaypoints = "p.csv"\n', "", ["p.csv", "empty file"]),
     "header only csv": (PAPER + '[path]\nwaypoints = "p.csv"\n', "x,y\n", ["p.csv", "at least 2 waypoints"]),
-    "one point csv": (PAPER + '[path]\nwaypoints = "p.csv"\n', "x,y\n1.5,0.8\n", ["p.csv", "at least 2 waypoints, got 1"]),
-    "repeated waypoint": (PAPER + '[path]\nwaypoints = "p.csv"\n', "x,y\n1.5,0.8\n1.5,0.8\n1.8,0.8\n", ["p.csv", "line 3", "repeats"]),
-    "non-numeric cell": (PAPER + '[path]\nwaypoints = "p.csv"\n', "x,y\n1.5,0.8\n1.6,abc\n", ["p.csv", "line 3", "non-numeric"]),
+    "one point csv": (
+        PAPER + '[path]\nwaypoints = "p.csv"\n',
+        "x,y\n1.5,0.8\n",
+        ["p.csv", "at least 2 waypoints, got 1"],
+    ),
+    "repeated waypoint": (
+        PAPER + '[path]\nwaypoints = "p.csv"\n',
+        "x,y\n1.5,0.8\n1.5,0.8\n1.8,0.8\n",
+        ["p.csv", "line 3", "repeats"],
+    ),
+    "non-numeric cell": (
+        PAPER + '[path]\nwaypoints = "p.csv"\n',
+        "x,y\n1.5,0.8\n1.6,abc\n",
+        ["p.csv", "line 3", "non-numeric"],
+    ),
     "nan cell": (PAPER + '[path]\nwaypoints = "p.csv"\n', "x,y\n1.5,0.8\nnan,0.8\n", ["p.csv", "line 3", "finite"]),
     "three cells": (PAPER + '[path]\nwaypoints = "p.csv"\n', "x,y\n1.5,0.8,0\n", ["p.csv", "line 2", "2 cells"]),
-    "wrong header": (PAPER + '[path]\nwaypoints = "p.csv"\n', "a,b\n1.5,0.8\n1.8,0.8\n", ["p.csv", "header must be 'x,y'"]),
-    "mppo bad formulation": (PAPER + '[methods.mppo]\nformulation = "exact"\n', None, ["methods.mppo.formulation", "'collocated'"]),
+    "wrong header": (
+        PAPER + '[path]\nwaypoints = "p.csv"\n',
+        "a,b\n1.5,0.8\n1.8,0.8\n",
+        ["p.csv", "header must be 'x,y'"],
+    ),
+    "mppo bad formulation": (
+        PAPER + '[methods.mppo]\nformulation = "exact"\n',
+        None,
+        ["methods.mppo.formulation", "'collocated'"],
+    ),
     "mppo bad shift": (PAPER + '[methods.mppo]\nshift = "extrapolate"\n', None, ["methods.mppo.shift", "'repeat'"]),
-    "mppo bad barrier": (PAPER + '[methods.mppo]\nwarm_mu_strategy = "fast"\n', None,
-                         ["methods.mppo.warm_mu_strategy", "'monotone'"]),
-    "mppo bad end phase start": (PAPER + '[methods.mppo]\nend_phase_start = "cold"\n', None,
-                                 ["methods.mppo.end_phase_start", "'best'", "'warm'"]),
+    "mppo bad barrier": (
+        PAPER + '[methods.mppo]\nwarm_mu_strategy = "fast"\n',
+        None,
+        ["methods.mppo.warm_mu_strategy", "'monotone'"],
+    ),
+    "mppo bad end phase start": (
+        PAPER + '[methods.mppo]\nend_phase_start = "cold"\n',
+        None,
+        ["methods.mppo.end_phase_start", "'best'", "'warm'"],
+    ),
     "empty waypoint name": (PAPER + '[path]\nwaypoints = ""\n', None, ["path.waypoints", "a folder"]),
-    "mppo negative rti dual tolerance": (PAPER + '[methods.mppo]\nrti_dual_tol = -1e-4\n', None,
-                                         ["methods.mppo.rti_dual_tol", ">= 0"]),
-    "smppo bad end phase": (PAPER + '[methods.smppo]\nend_phase = "replan"\n', None,
-                            ["methods.smppo.end_phase", "'follow'", "'resolve'"]),
-    "mppo bad end credit": (PAPER + '[methods.mppo]\nend_credit = true\n', None,
-                            ["methods.mppo.end_credit", "must be a string"]),
-    "smppo bad end credit": (PAPER + '[methods.smppo]\nend_credit = "all"\n', None,
-                             ["methods.smppo.end_credit", "'none', 'stored'"]),
-    "mppo bad kkt regularization": (PAPER + '[methods.mppo]\nkkt_regularization = "never"\n', None,
-                                    ["methods.mppo.kkt_regularization", "'always', 'as-needed'"]),
-    "mppo zero constraint tol": (PAPER + '[methods.mppo]\nconstr_viol_tol = 0.0\n', None,
-                                 ["methods.mppo.constr_viol_tol", "> 0"]),
-    "mppo zero warm mu": (PAPER + '[methods.mppo]\nwarm_mu_init = 0.0\n', None, ["methods.mppo.warm_mu_init", "> 0"]),
+    "mppo negative rti dual tolerance": (
+        PAPER + "[methods.mppo]\nrti_dual_tol = -1e-4\n",
+        None,
+        ["methods.mppo.rti_dual_tol", ">= 0"],
+    ),
+    "smppo bad end phase": (
+        PAPER + '[methods.smppo]\nend_phase = "replan"\n',
+        None,
+        ["methods.smppo.end_phase", "'follow'", "'resolve'"],
+    ),
+    "mppo bad end credit": (
+        PAPER + "[methods.mppo]\nend_credit = true\n",
+        None,
+        ["methods.mppo.end_credit", "must be a string"],
+    ),
+    "smppo bad end credit": (
+        PAPER + '[methods.smppo]\nend_credit = "all"\n',
+        None,
+        ["methods.smppo.end_credit", "'none', 'stored'"],
+    ),
+    "mppo bad kkt regularization": (
+        PAPER + '[methods.mppo]\nkkt_regularization = "never"\n',
+        None,
+        ["methods.mppo.kkt_regularization", "'always', 'as-needed'"],
+    ),
+    "mppo zero constraint tol": (
+        PAPER + "[methods.mppo]\nconstr_viol_tol = 0.0\n",
+        None,
+        ["methods.mppo.constr_viol_tol", "> 0"],
+    ),
+    "mppo zero warm mu": (PAPER + "[methods.mppo]\nwarm_mu_init = 0.0\n", None, ["methods.mppo.warm_mu_init", "> 0"]),
     "mppo zero horizon": (PAPER + "[methods.mppo]\nhorizon = 0\n", None, ["methods.mppo.horizon", ">= 1"]),
     "mppo negative h": (PAPER + "[methods.mppo]\nh = -0.025\n", None, ["methods.mppo.h", "> 0 and <= 1 s"]),
     "mppo unknown key": (PAPER + "[methods.mppo]\nqp_solver = 3\n", None, ["methods.mppo.qp_solver", "unknown key"]),
@@ -111,11 +210,17 @@ BAD = {
     "binary csv": (PAPER + '[path]\nwaypoints = "p.csv"\n', b"\x89PNG\r\n\x1a\n\x00\x00", ["p.csv", "binary"]),
     "latin-1 csv": (PAPER + '[path]\nwaypoints = "p.csv"\n', b"x,y\n1.5,0.8\n1.8,0.8\xe9\n", ["p.csv", "UTF-8"]),
     "inf cell": (PAPER + '[path]\nwaypoints = "p.csv"\n', "x,y\n1.5,0.8\ninf,0.8\n", ["p.csv", "line 3", "finite"]),
-    "huge cell": (PAPER + '[path]\nwaypoints = "p.csv"\n', "x,y\n1.5,0.8\n1e300,0.8\n",
-                  ["p.csv", "line 3", "within +-10000 m", "1e+300"]),
+    "huge cell": (
+        PAPER + '[path]\nwaypoints = "p.csv"\n',
+        "x,y\n1.5,0.8\n1e300,0.8\n",
+        ["p.csv", "line 3", "within +-10000 m", "1e+300"],
+    ),
     "empty cell": (PAPER + '[path]\nwaypoints = "p.csv"\n', "x,y\n1.5,\n1.8,0.8\n", ["p.csv", "line 2", "non-numeric"]),
-    "duration too short for the speed limits": (PAPER + "[timing]\nduration = 2.2\n", None,
-                                                ["timing.duration", "joint speed limits", "duration must be >= 2.5 s"]),
+    "duration too short for the speed limits": (
+        PAPER + "[timing]\nduration = 2.2\n",
+        None,
+        ["timing.duration", "joint speed limits", "duration must be >= 2.5 s"],
+    ),
     "nan start": (PAPER + "[start]\nq = { rail = nan }\n", None, ["start.q.rail", "finite"]),
     "tcp not a pair": (PAPER + "[robot]\ntcp = [0.0]\n", None, ["robot.tcp", "list of 2"]),
     "nan gravity": (PAPER + "[robot]\ngravity = nan\n", None, ["robot.gravity", "finite"]),
@@ -202,6 +307,7 @@ def test_smppo_has_its_own_real_time_iteration_defaults_unless_mppo_sets_them(tm
     """D's Newton steps are applied once the constraints are met (no stationarity check, at most 2
     a step) unless [methods.mppo] sets rti_max_iter or rti_dual_tol (then D takes both from it)
     or [methods.smppo] sets them; C's defaults are the checked ones."""
+
     def load(text: str):
         (tmp_path / "s.toml").write_text('base = "paper"\n' + text)
         return poseopt.load_scenario(tmp_path / "s.toml")

@@ -1,5 +1,6 @@
 """Method D, sMPPO, on the short path: faster than the reference timing law, feed within its
 bounds, on the path at every collocation point, at rest at the end, and lambda doing what it says."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -12,11 +13,13 @@ import pytest
 import poseopt
 from poseopt.cli import main
 from poseopt.feasibility import start_pose
-from poseopt.methods.ik import IKTerms
-from poseopt.methods.rti import RTI_STATUS
+from poseopt.ik.common import IKTerms
+from poseopt.ocp.horizon_nlp import COST_SCALE
+from poseopt.ocp.transcription import build_horizon_nlp
+from poseopt.solvers.rti import RTI_STATUS
 
 smppo_module = importlib.import_module("poseopt.methods.smppo")
-mppo_module = importlib.import_module("poseopt.methods.mppo")
+scaled_module = importlib.import_module("poseopt.mpc.scaled_timing")
 
 
 @pytest.fixture(scope="module")
@@ -72,14 +75,15 @@ def test_energy_is_the_quadrature_of_the_applied_power(scaled):
 def test_cost_rewards_the_feed_not_the_position(short):
     """Eq. (6.10) as poseopt implements it: df/dsd_j = -2 lambda h b_j sd_j; f does not depend on
     s inside the horizon (only the terminal progress term sees s_N)."""
-    settings = dataclasses.replace(short.smppo, horizon=2, torque_smoothing=0.0, terminal_cost="none",
-                                   feed_weight=300.0)
-    nlp = mppo_module.build_horizon_nlp(short.robot, short.drives, settings, short.path)
+    settings = dataclasses.replace(
+        short.smppo, horizon=2, torque_smoothing=0.0, terminal_cost="none", feed_weight=300.0
+    )
+    nlp = build_horizon_nlp(short.robot, short.drives, settings, short.path)
     grad = ca.Function("grad", [nlp.x, nlp.p], [ca.gradient(nlp.f, nlp.x)])
     rng = np.random.default_rng(1)
     x, p = rng.uniform(0.1, 0.3, nlp.x.numel()), rng.uniform(0.1, 0.3, nlp.p.numel())
     p[-2:] = 0.0, 1.0  # no progress weight; the feed rewarded
-    g = nlp.unpack(np.asarray(grad(x, p)).ravel() / mppo_module.COST_SCALE)[0]  # gradient blocks, state part
+    g = nlp.unpack(np.asarray(grad(x, p)).ravel() / COST_SCALE)[0]  # gradient blocks, state part
     xs = nlp.unpack(x)[0]
     i_s = 2 * short.robot.n
     assert np.allclose(g[:, :, i_s], 0.0, atol=1e-12)
@@ -87,7 +91,7 @@ def test_cost_rewards_the_feed_not_the_position(short):
     expected = -2 * settings.feed_weight * settings.h * b[None, :] * xs[:, :, i_s + 1]
     assert np.allclose(g[:, :, i_s + 1], expected, rtol=1e-9)
     p[-1] = 0.0  # once the end time is fixed the feed earns nothing: f does not depend on sd at all
-    g = nlp.unpack(np.asarray(grad(x, p)).ravel() / mppo_module.COST_SCALE)[0]
+    g = nlp.unpack(np.asarray(grad(x, p)).ravel() / COST_SCALE)[0]
     assert np.allclose(g[:, :, i_s + 1], 0.0, atol=1e-12)
 
 
@@ -102,8 +106,8 @@ def _path_bounds_after(nlp, task, lbx, ubx, first, length):
         assert lo[first - 1, 0, 2 * n] == 0.0 and np.isinf(hi_u[first - 1, 0, n])  # its interior free
     assert np.all(lo_u[first:, :, n] == 0.0) and np.all(hi_u[first:, :, n] == 0.0)
     assert np.all(hi[first:, :, 2 * n] > length) and np.all(lo[first:, :, 2 * n + 1] < 0.0)
-    assert np.all(lo[:max(first - 1, 0), :, 2 * n] == 0.0)
-    assert np.all(hi[:max(first - 1, 0), :, 2 * n + 1] == task.settings.feed_max)
+    assert np.all(lo[: max(first - 1, 0), :, 2 * n] == 0.0)
+    assert np.all(hi[: max(first - 1, 0), :, 2 * n + 1] == task.settings.feed_max)
     assert task._path_done(0.0).tolist() == [0.0] * first + [1.0] * (nlp.N - first)
 
 
@@ -112,8 +116,8 @@ def test_after_the_fixed_end_time_the_path_stays_at_its_end(short):
     and sd = 0 then follow from the collocation equations.  (Left free, s <= L, sd >= 0,
     s_j >= s_{j-1} and s' = sd would all be active at once; fixed by bounds, s' = sd and
     sd' = sdd would be equations in fixed variables only: "too few degrees of freedom".)"""
-    nlp = mppo_module.build_horizon_nlp(short.robot, short.drives, short.smppo, short.path)
-    task = smppo_module.ScaledTiming(nlp, short.path, short.smppo)
+    nlp = build_horizon_nlp(short.robot, short.drives, short.smppo, short.path)
+    task = scaled_module.ScaledTiming(nlp, short.path, short.smppo)
     h, n = short.smppo.h, nlp.n
     task.rest_from = 5 * h  # boundary of interval 4; intervals 5.. start at or after it
     x = np.concatenate([start_pose(short, short.robot), np.zeros(n), [0.5 * short.path.length, 0.2]])
@@ -125,7 +129,7 @@ def test_after_the_fixed_end_time_the_path_stays_at_its_end(short):
 def test_the_path_state_is_determined_where_the_path_is_done(short):
     """With sdd = 0 from a boundary at s = L, sd = 0, the collocation equations have exactly one
     solution for s and sd: s = L, sd = 0 (a square, regular subsystem: no bound is needed)."""
-    nlp = mppo_module.build_horizon_nlp(short.robot, short.drives, short.smppo, short.path)
+    nlp = build_horizon_nlp(short.robot, short.drives, short.smppo, short.path)
     d, col, h = nlp.d, nlp.colloc, short.smppo.h
     # s' = sd, sd' = sdd = 0 at the d points of one interval, from (L, 0): unknowns s_1..d, sd_1..d
     a = np.zeros((2 * d, 2 * d))
@@ -148,8 +152,10 @@ def test_a_path_left_at_full_feed_is_finished_without_stopping(tmp_path):
     reference = poseopt.load_scenario("paper").path
     s = np.linspace(reference.length - 1.2, reference.length, 61)
     np.savetxt(tmp_path / "end.csv", reference.position(s), delimiter=",", header="x,y", comments="")
-    (tmp_path / "end.toml").write_text('base = "paper"\nname = "end"\n[path]\nwaypoints = "end.csv"\n'
-                                       "[timing]\nduration = 6.0\n[methods.mppo]\nhorizon = 8\nh = 0.05\ndegree = 3\n")
+    (tmp_path / "end.toml").write_text(
+        'base = "paper"\nname = "end"\n[path]\nwaypoints = "end.csv"\n'
+        "[timing]\nduration = 6.0\n[methods.mppo]\nhorizon = 8\nh = 0.05\ndegree = 3\n"
+    )
     sc = poseopt.load_scenario(tmp_path / "end.toml")
     result = poseopt.run(sc, "smppo")
     summary, tr = result.summary(), result.trajectory
@@ -172,8 +178,9 @@ def test_larger_feed_weight_gives_shorter_duration(short):
 def test_without_a_reward_for_progress_the_robot_stops_and_it_is_said(short, tmp_path, capsys):
     """The trap of the paper's cost with a short horizon: nothing rewards finishing the path."""
     f = tmp_path / "lazy.toml"
-    f.write_text(f'base = "{short.source}"\n[methods.smppo]\nfeed_weight = 0.0\nprogress_weight = 0.0\n'
-                 "max_duration = 2.0\n")
+    f.write_text(
+        f'base = "{short.source}"\n[methods.smppo]\nfeed_weight = 0.0\nprogress_weight = 0.0\nmax_duration = 2.0\n'
+    )
     out = tmp_path / "d"
     assert main(["run", str(f), "--method", "smppo", "--out", str(out)]) == 0
     assert "the path was not done within the run" in capsys.readouterr().err
@@ -187,21 +194,20 @@ def test_once_the_path_is_done_the_path_stays_at_its_end_before_the_end_time(sho
     """Between the path's end and the (later) end time the same end-phase bounds, from when the
     path is done (seen on the reference: steps there failing and relaxing the end time); a state
     just short of L gets one interval to close the gap first.  The joints stay free until then."""
-    nlp = mppo_module.build_horizon_nlp(short.robot, short.drives, short.smppo, short.path)
+    nlp = build_horizon_nlp(short.robot, short.drives, short.smppo, short.path)
     h, n, length = short.smppo.h, nlp.n, short.path.length
     q = start_pose(short, short.robot)
-    for s0, sd0, first in ((length, 0.0, 0), (length - 0.5 * smppo_module.END_TOL, 1e-5, 1)):
-        task = smppo_module.ScaledTiming(nlp, short.path, short.smppo)
+    for s0, sd0, first in ((length, 0.0, 0), (length - 0.5 * scaled_module.END_TOL, 1e-5, 1)):
+        task = scaled_module.ScaledTiming(nlp, short.path, short.smppo)
         task.rest_from = 6 * h
         x = np.concatenate([q, np.zeros(n), [s0, sd0]])
         _, lbx, ubx = task.step(x, 0.0, np.zeros(n + 1), None)
         assert task.done_from == pytest.approx(first * h)
         _path_bounds_after(nlp, task, lbx, ubx, first, length)
         hi = nlp.unpack(ubx)[0]
-        assert np.all(hi[:5, -1, n:2 * n] > 0.0) and np.all(hi[5, -1, n:2 * n] == 0.0)  # joints: rest at 6 h
-    task = smppo_module.ScaledTiming(nlp, short.path, short.smppo)  # not done: nothing fixed
-    task.step(np.concatenate([q, np.zeros(n), [length - 2 * smppo_module.END_TOL, 1e-5]]), 0.0,
-              np.zeros(n + 1), None)
+        assert np.all(hi[:5, -1, n : 2 * n] > 0.0) and np.all(hi[5, -1, n : 2 * n] == 0.0)  # joints: rest at 6 h
+    task = scaled_module.ScaledTiming(nlp, short.path, short.smppo)  # not done: nothing fixed
+    task.step(np.concatenate([q, np.zeros(n), [length - 2 * scaled_module.END_TOL, 1e-5]]), 0.0, np.zeros(n + 1), None)
     assert task.done_from is None and not task._path_done(0.0).any()
 
 
@@ -209,13 +215,13 @@ def test_a_plan_within_a_tenth_of_a_millimetre_of_the_end_fixes_the_end_time(sho
     """The progress term's pull on the last micrometres is below IPOPT's tolerance (a reference
     run crept the last 40 um in 3 s): a plan within ARRIVE_TOL of L for the last quarter of its
     horizon has arrived, and from the end time on the bounds ask for s = L exactly."""
-    nlp = mppo_module.build_horizon_nlp(short.robot, short.drives, short.smppo, short.path)
+    nlp = build_horizon_nlp(short.robot, short.drives, short.smppo, short.path)
     n, length = nlp.n, short.path.length
     x = np.concatenate([start_pose(short, short.robot), np.zeros(n), [length - 0.01, 0.05]])
-    guess = smppo_module.ScaledTiming(nlp, short.path, short.smppo).cold_guess(IKTerms(short.robot), x, 0.0)
+    guess = scaled_module.ScaledTiming(nlp, short.path, short.smppo).cold_guess(IKTerms(short.robot), x, 0.0)
     xs, us = nlp.unpack(guess)
-    for gap, fixed in ((0.5 * smppo_module.ARRIVE_TOL, True), (2 * smppo_module.ARRIVE_TOL, False)):
-        task = smppo_module.ScaledTiming(nlp, short.path, short.smppo)
+    for gap, fixed in ((0.5 * scaled_module.ARRIVE_TOL, True), (2 * scaled_module.ARRIVE_TOL, False)):
+        task = scaled_module.ScaledTiming(nlp, short.path, short.smppo)
         xs[:, :, 2 * n] = np.minimum(xs[:, :, 2 * n], length - gap)
         _, lbx, _ = task.step(x, 0.0, np.zeros(n + 1), nlp.pack(xs, us))
         assert (task.rest_from is not None) == fixed
@@ -228,16 +234,16 @@ def test_a_plan_that_reaches_the_end_by_its_horizons_end_from_the_last_millimetr
     """Receding arrival: from within NEAR_END of L, a plan that gets to L (within ARRIVE_TOL) only
     at its horizon's end has arrived too (the costs do not care when within the horizon the last
     millimetre is done, so each plan would put it at its own end); from farther away it has not."""
-    nlp = mppo_module.build_horizon_nlp(short.robot, short.drives, short.smppo, short.path)
+    nlp = build_horizon_nlp(short.robot, short.drives, short.smppo, short.path)
     n, length = nlp.n, short.path.length
-    near = smppo_module.NEAR_END
+    near = scaled_module.NEAR_END
     for left, fixed in ((0.5 * near, True), (2.0 * near, False)):
         x = np.concatenate([start_pose(short, short.robot), np.zeros(n), [length - left, 1e-3]])
-        guess = smppo_module.ScaledTiming(nlp, short.path, short.smppo).cold_guess(IKTerms(short.robot), x, 0.0)
+        guess = scaled_module.ScaledTiming(nlp, short.path, short.smppo).cold_guess(IKTerms(short.robot), x, 0.0)
         xs, us = nlp.unpack(guess)
-        ramp = np.linspace(length - left, length - 0.5 * smppo_module.ARRIVE_TOL, nlp.N * nlp.d)
+        ramp = np.linspace(length - left, length - 0.5 * scaled_module.ARRIVE_TOL, nlp.N * nlp.d)
         xs[:, :, 2 * n] = ramp.reshape(nlp.N, nlp.d)  # at L only at the horizon's end
-        task = smppo_module.ScaledTiming(nlp, short.path, short.smppo)
+        task = scaled_module.ScaledTiming(nlp, short.path, short.smppo)
         task.step(x, 0.0, np.zeros(n + 1), nlp.pack(xs, us))
         assert (task.rest_from is not None) == fixed
         if fixed:
@@ -250,8 +256,8 @@ def test_insert_shift_keeps_the_path_parameter_going_forward(short):
     for the guess as for the plan) and stays within [0, L]; the multipliers are shifted as is."""
     settings = short.smppo
     assert settings.shift == "insert"
-    nlp = mppo_module.build_horizon_nlp(short.robot, short.drives, settings, short.path)
-    task = smppo_module.ScaledTiming(nlp, short.path, settings)
+    nlp = build_horizon_nlp(short.robot, short.drives, settings, short.path)
+    task = scaled_module.ScaledTiming(nlp, short.path, settings)
     n = nlp.n
     x = np.concatenate([start_pose(short, short.robot), np.zeros(n), [0.2 * short.path.length, 0.2]])
     plan = task.cold_guess(IKTerms(short.robot), x, 0.0)
@@ -260,7 +266,7 @@ def test_insert_shift_keeps_the_path_parameter_going_forward(short):
     assert np.all(np.diff(s_plan) > 0)
     s_next = nlp.unpack(nlp.shift(plan, path_state=True))[0][:, :, i_s].ravel()
     assert np.all(np.diff(s_next) > 0) and s_next.max() <= short.path.length
-    assert np.allclose(s_next[:-3 * nlp.d], s_plan[nlp.d:-2 * nlp.d])  # the kept start: the plan, one interval on
+    assert np.allclose(s_next[: -3 * nlp.d], s_plan[nlp.d : -2 * nlp.d])  # the kept start: the plan, one interval on
     unshifted = nlp.unpack(nlp.shift(plan))[0][:, :, i_s].ravel()  # without path_state (multipliers): as is
     assert np.any(np.diff(unshifted) < 0)
     assert nlp.kept_end(plan) == 2

@@ -1,30 +1,47 @@
 """The Python API the CLI is a thin layer over.
 
-    import poseopt
-    scenario = poseopt.load_scenario("paper")
-    result = poseopt.run(scenario, "ik")
-    print(result.evaluation.energy_J, result.evaluation.rmse_m)
-    poseopt.write_result(result, "out/ik")
+import poseopt
+scenario = poseopt.load_scenario("paper")
+result = poseopt.run(scenario, "ik")
+print(result.evaluation.energy_J, result.evaluation.rmse_m)
+poseopt.write_result(result, "out/ik")
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Any
 
 from poseopt import __version__
+from poseopt.config.scenario import Scenario
 from poseopt.errors import PoseoptError
 from poseopt.evaluate import Evaluation, evaluate
 from poseopt.feasibility import check_reachable, check_speed, start_pose
-from poseopt.methods import METHODS
-from poseopt.model import DriveModel, Robot
-from poseopt.scenario import Scenario
+from poseopt.methods.registry import METHODS
+from poseopt.model.drives import DriveModel
+from poseopt.model.robot import Robot
 from poseopt.trajectory import Trajectory
 
-
 # summary.json keys that come from the result itself; every other key is the method's ``info``
-SUMMARY_KEYS = ("method", "scenario", "joints", "duration_s", "energy_J", "energy_loss_J", "energy_mech_J",
-                "energy_potential_change_J", "energy_no_regen_J", "rmse_m", "max_error_m", "rmse_dense_m",
-                "max_error_dense_m", "limit_violations", "samples", "poseopt_version", "scenario_digest")
+SUMMARY_KEYS = (
+    "method",
+    "scenario",
+    "joints",
+    "duration_s",
+    "energy_J",
+    "energy_loss_J",
+    "energy_mech_J",
+    "energy_potential_change_J",
+    "energy_no_regen_J",
+    "rmse_m",
+    "max_error_m",
+    "rmse_dense_m",
+    "max_error_dense_m",
+    "limit_violations",
+    "samples",
+    "poseopt_version",
+    "scenario_digest",
+)
 
 
 @dataclass(frozen=True)

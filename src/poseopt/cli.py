@@ -2,25 +2,27 @@
 
 Errors a user can cause print one line and exit with code 2, no traceback.
 """
+
 from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 from pathlib import Path
 
 from poseopt import __version__, api
+from poseopt.config.loader import load_scenario
 from poseopt.errors import PoseoptError, SolverError
 from poseopt.feasibility import check_reachable, check_speed, tcp_acceleration_warning
-from poseopt.interrupt import deferred, is_wrapped_interrupt
-from poseopt.methods import METHODS
-from poseopt.methods.rti import RTI_STATUS
-from poseopt.parallel import run_side_by_side
+from poseopt.methods.registry import METHODS
 from poseopt.report.figures import write_figures
 from poseopt.report.files import read_result, write_atomic, write_result
 from poseopt.report.html import write_html_report
 from poseopt.report.tables import comparison_table
-from poseopt.scenario import load_scenario
+from poseopt.runtime.interrupt import deferred, is_wrapped_interrupt
+from poseopt.runtime.parallel import INTERRUPTED, run_side_by_side
+from poseopt.solvers.registry import OK_DETAILS
 from poseopt.trajectory import UNFINISHED
 
 
@@ -33,21 +35,36 @@ def _parser() -> argparse.ArgumentParser:
     scen = "a built-in scenario name (paper) or the path of a scenario TOML file"
     p = sub.add_parser("run", help="run one method and write its result files")
     p.add_argument("scenario", help=scen)
-    p.add_argument("--method", required=True, choices=list(METHODS),
-                   help="the method to run (mppo-3joint: MPPO on the robot without its additional joints; "
-                        "smppo: MPPO with the timing law optimised)")
+    p.add_argument(
+        "--method",
+        required=True,
+        choices=list(METHODS),
+        help="the method to run (mppo-3joint: MPPO on the robot without its additional joints; "
+        "smppo: MPPO with the timing law optimised)",
+    )
     p.add_argument("--out", required=True, type=Path, help="output folder (trajectory.csv, summary.json)")
-    p.add_argument("--horizon", choices=("receding", "full"), default="receding",
-                   help="MPPO: receding horizon (default) or the whole task as one NLP, started from it")
+    p.add_argument(
+        "--horizon",
+        choices=("receding", "full"),
+        default="receding",
+        help="MPPO: receding horizon (default) or the whole task as one NLP, started from it",
+    )
     p = sub.add_parser("compare", help="run every method, write one sub-folder each and print a table")
     p.add_argument("scenario", nargs="?", default="paper", help=scen + " (default: paper)")
     p.add_argument("--out", required=True, type=Path, help="output folder")
-    p.add_argument("--fresh", action="store_true",
-                   help="recompute every method (default: reuse a finished result of the same scenario and version)")
-    p.add_argument("--jobs", type=_jobs, default=None,
-                   help="how many methods to compute at the same time, each in a process of its own "
-                        "(default: one per CPU core, and at least one per receding-horizon method on 2+ cores; "
-                        "1: one after the other in this process)")
+    p.add_argument(
+        "--fresh",
+        action="store_true",
+        help="recompute every method (default: reuse a finished result of the same scenario and version)",
+    )
+    p.add_argument(
+        "--jobs",
+        type=_jobs,
+        default=None,
+        help="how many methods to compute at the same time, each in a process of its own "
+        "(default: one per CPU core, and at least one per receding-horizon method on 2+ cores; "
+        "1: one after the other in this process)",
+    )
     p = sub.add_parser("validate", help="check a scenario file and the reachability of its path")
     p.add_argument("scenario", help=scen)
     return parser
@@ -80,7 +97,7 @@ def _default_jobs(todo: list[str]) -> int:
     return cores if cores < 2 else max(cores, sum(METHODS[m].receding for m in todo))
 
 
-OK_STATUS = ("converged", "Solve_Succeeded", "Solved_To_Acceptable_Level", RTI_STATUS)
+OK_STATUS = ("converged", *OK_DETAILS)  # (an IK sample's word, and the horizon solvers')
 # compare --jobs: the order methods are started in, so that side by side they end together (on the
 # reference, 2 cores: C 167 s then C on 3 joints 146 s in one process, D 220 s then B and A in the
 # other: 5.5 min; C, C on 3 joints, D in that order took 6.3 min, D waiting for C)
@@ -97,11 +114,16 @@ def _warn_limits(method: str, summary: dict) -> None:
     if failed:
         warn(f"not every step converged: {failed}")
     if summary.get("fallback_steps"):
-        warn(f"{len(summary['fallback_steps'])} steps applied a fallback (first at step {summary['fallback_steps'][0]}); "
-             f"{len(summary.get('unconverged_steps', []))} of them an unconverged solution")
+        warn(
+            f"{len(summary['fallback_steps'])} steps applied a fallback "
+            f"(first at step {summary['fallback_steps'][0]}); "
+            f"{len(summary.get('unconverged_steps', []))} of them an unconverged solution"
+        )
     if summary.get("at_rest") is False:
-        warn(f"not at rest {summary['settle_time_s']:g} s after the path's end; "
-             f"TCP speed left {summary['tcp_speed_end_m_s']:.3g} m/s")
+        warn(
+            f"not at rest {summary['settle_time_s']:g} s after the path's end; "
+            f"TCP speed left {summary['tcp_speed_end_m_s']:.3g} m/s"
+        )
     if summary.get("stopped"):
         warn(f"stopped early: {summary['stopped']}")
     elif summary.get("path_end_s", 0.0) is None:
@@ -114,7 +136,7 @@ def _warn_limits(method: str, summary: dict) -> None:
 
 def _stopped(method: str, summary: dict, folder: Path) -> int | None:
     """For a run that did not finish (Ctrl-C, or the solver stopped it): one line and the exit code."""
-    done = f"wrote what was done ({summary['duration_s']:g} s of the task, status \"{summary['status']}\") to {folder}"
+    done = f'wrote what was done ({summary["duration_s"]:g} s of the task, status "{summary["status"]}") to {folder}'
     if summary["status"] == "interrupted":
         print(f"poseopt: interrupted: {method}: {done}", file=sys.stderr)
         return 130
@@ -127,8 +149,11 @@ def _stopped(method: str, summary: dict, folder: Path) -> int | None:
 def _interrupted_after(method: str, summary: dict, folder: Path) -> int:
     """Ctrl-C after the method's run had ended (while its result was assembled and written): one
     line, exit code 130; the result is whole, its figures not drawn."""
-    print(f"poseopt: interrupted: {method}: the run was done; wrote it whole (status \"{summary['status']}\") "
-          f"to {folder}, no figures", file=sys.stderr)
+    print(
+        f'poseopt: interrupted: {method}: the run was done; wrote it whole (status "{summary["status"]}") '
+        f"to {folder}, no figures",
+        file=sys.stderr,
+    )
     return 130
 
 
@@ -153,14 +178,23 @@ def _run(args: argparse.Namespace) -> int:
         return _interrupted_after(args.method, s, folder)
     write_figures([result], folder)
     _warn_limits(args.method, s)
-    print(f"{args.method}: energy {s['energy_J']:.1f} J (loss {s['energy_loss_J']:.1f} J, mech {s['energy_mech_J']:.1f} J), "
-          f"RMSE {s['rmse_m']:.2e} m, max dense error {s['max_error_dense_m']:.2e} m, "
-          f"solved in {s['solve_time_s']:.2f} s -> {folder}")
+    print(
+        f"{args.method}: energy {s['energy_J']:.1f} J "
+        f"(loss {s['energy_loss_J']:.1f} J, mech {s['energy_mech_J']:.1f} J), "
+        f"RMSE {s['rmse_m']:.2e} m, max dense error {s['max_error_dense_m']:.2e} m, "
+        f"solved in {s['solve_time_s']:.2f} s -> {folder}"
+    )
     if "energy_full_J" in s:
-        ratio = (f"E_mpc / E_full = {s['E_mpc_over_E_full']:.3f}" if s.get("E_mpc_over_E_full") is not None else
-                 f"E_mpc - E_full = {s['E_mpc_minus_E_full_J']:.1f} J (E_full <= 0: no ratio)")
-        print(f"{args.method}: receding horizon {s['energy_mpc_J']:.1f} J, whole task as one NLP {s['energy_full_J']:.1f} J: "
-              f"{ratio}")
+        ratio = (
+            f"E_mpc / E_full = {s['E_mpc_over_E_full']:.3f}"
+            if s.get("E_mpc_over_E_full") is not None
+            else f"E_mpc - E_full = {s['E_mpc_minus_E_full_J']:.1f} J (E_full <= 0: no ratio)"
+        )
+        print(
+            f"{args.method}: receding horizon {s['energy_mpc_J']:.1f} J, "
+            f"whole task as one NLP {s['energy_full_J']:.1f} J: "
+            f"{ratio}"
+        )
     return 0
 
 
@@ -172,8 +206,10 @@ def _compare(args: argparse.Namespace) -> int:
         folder = args.out / method
         result = None if args.fresh else read_result(folder, scenario, method)
         if result is not None:
-            print(f"{method}: reusing the finished result in {folder} (scenario {scenario.digest}, "
-                  f"poseopt {__version__}; --fresh recomputes it)")
+            print(
+                f"{method}: reusing the finished result in {folder} (scenario {scenario.digest}, "
+                f"poseopt {__version__}; --fresh recomputes it)"
+            )
             reused[method] = result
     todo = [m for m in METHODS if m not in reused]
     jobs = min(args.jobs or _default_jobs(todo), len(todo))
@@ -226,13 +262,15 @@ def _compare_in_turn(args: argparse.Namespace, scenario, reused: dict) -> tuple[
     return results, summaries, 0
 
 
-def _compare_side_by_side(args: argparse.Namespace, scenario, reused: dict, todo: list[str],
-                          jobs: int) -> tuple[list, dict, int]:
+def _compare_side_by_side(
+    args: argparse.Namespace, scenario, reused: dict, todo: list[str], jobs: int
+) -> tuple[list, dict, int]:
     """The methods to compute in ``jobs`` processes (poseopt.parallel), then every result read back
     from its folder; Ctrl-C keeps what each running method had done (see poseopt.parallel)."""
     order = sorted(todo, key=lambda m: LONGEST_FIRST.index(m) if m in LONGEST_FIRST else -1)
     print(f"computing {', '.join(order)}: {jobs} at a time, each in a process of its own", flush=True)
-    codes, interrupted = run_side_by_side(str(args.scenario), order, args.out, jobs)
+    work = [(m, (str(args.scenario), m, str(args.out / m))) for m in order]
+    codes, interrupted = run_side_by_side(work, compute_in_process, jobs)
     summaries, results = {}, []
     code = 130 if interrupted else 0
     for method in METHODS:
@@ -243,8 +281,11 @@ def _compare_side_by_side(args: argparse.Namespace, scenario, reused: dict, todo
         elif codes.get(method) == 0:  # its figures were written by its worker
             result = read_result(folder, scenario, method, finished_only=False)
             if result is None:
-                print(f"poseopt: error: {method}: its result in {folder} could not be read back (was the scenario "
-                      "changed while it ran?)", file=sys.stderr)
+                print(
+                    f"poseopt: error: {method}: its result in {folder} could not be read back (was the scenario "
+                    "changed while it ran?)",
+                    file=sys.stderr,
+                )
                 code = code or 1
                 continue
         else:
@@ -258,6 +299,27 @@ def _compare_side_by_side(args: argparse.Namespace, scenario, reused: dict, todo
     return results, summaries, code
 
 
+def compute_in_process(source: str, method: str, folder: str) -> None:
+    """One method of ``compare --jobs``, in a process of its own, as ``poseopt run SOURCE --method
+    METHOD --out FOLDER`` runs it (its result files, and its figures if it finished); exits with
+    the CLI's code (130: interrupted before anything was done)."""
+    try:
+        with deferred() as late:  # Ctrl-C once the loop has ended: the result is still written whole
+            result = api.run(load_scenario(source), method)
+            write_result(result, Path(folder))
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # (and its figures, unless Ctrl-C came before them)
+        if result.summary()["status"] not in UNFINISHED and not late.requested:
+            write_figures([result], Path(folder))
+    except PoseoptError as err:
+        print(f"poseopt: error: {method}: {err}", file=sys.stderr)
+        sys.exit(err.exit_code)
+    except (KeyboardInterrupt, RuntimeError) as err:  # (wrapped by CasADi if it landed while a solver was built)
+        if isinstance(err, RuntimeError) and not is_wrapped_interrupt(err):
+            raise
+        sys.exit(INTERRUPTED)
+    sys.exit(0)
+
+
 def _validate(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     robots = [scenario.reduced_robot] + ([scenario.robot] if scenario.chain.additional_joints else [])
@@ -266,9 +328,11 @@ def _validate(args: argparse.Namespace) -> int:
         check_reachable(scenario, robot)  # the start pose first, then every path point
     _warn_path(scenario, list(METHODS))
     joints = " and ".join(f"{r.n}-joint" for r in robots)
-    print(f"{scenario.source}: ok: {len(scenario.path.waypoints)} waypoints, path {scenario.path.length:.3f} m, "
-          f"{scenario.timing.duration:g} s (feed {scenario.timing.feed:.3g} m/s); every path point within reach of the "
-          f"{joints} robot")
+    print(
+        f"{scenario.source}: ok: {len(scenario.path.waypoints)} waypoints, path {scenario.path.length:.3f} m, "
+        f"{scenario.timing.duration:g} s (feed {scenario.timing.feed:.3g} m/s); every path point within reach of the "
+        f"{joints} robot"
+    )
     return 0
 
 

@@ -4,6 +4,7 @@ Every error a user can cause carries enough context for a one-line message: the 
 field and what is allowed.  The CLI prints ``str(error)`` and exits with the error's code (2 for
 bad input, 1 for a solver failure).
 """
+
 from __future__ import annotations
 
 

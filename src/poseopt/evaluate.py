@@ -9,14 +9,16 @@
   on a dense grid between them;
 - how far the motion leaves the joint ranges, speed and effort limits (0 where it does not).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
 
-from poseopt.model import DriveModel, Robot
-from poseopt.path import ReferencePath
+from poseopt.model.drives import DriveModel
+from poseopt.model.robot import Robot
+from poseopt.path.spline import ReferencePath
 from poseopt.trajectory import Trajectory
 
 DENSE_PER_INTERVAL = 10
@@ -48,8 +50,13 @@ class Evaluation:
         return np.cumsum(weights * getattr(self, part))
 
 
-def evaluate(traj: Trajectory, robot: Robot, drives: DriveModel, path: ReferencePath,
-             dense_per_interval: int = DENSE_PER_INTERVAL) -> Evaluation:
+def evaluate(
+    traj: Trajectory,
+    robot: Robot,
+    drives: DriveModel,
+    path: ReferencePath,
+    dense_per_interval: int = DENSE_PER_INTERVAL,
+) -> Evaluation:
     w = traj.quadrature_weights()
     power = drives.evaluate(traj.tau, traj.qd)
     tcp = robot.tcp(traj.q)
@@ -60,16 +67,21 @@ def evaluate(traj: Trajectory, robot: Robot, drives: DriveModel, path: Reference
     error_dense = np.linalg.norm(path.position(s_dense) - robot.tcp(q_dense), axis=1)
     potential = robot.potential(traj.q[[0, -1]])
     return Evaluation(
-        P_w=power["P_w"], P_loss=power["P_loss"], P_mech=power["P_mech"],
+        P_w=power["P_w"],
+        P_loss=power["P_loss"],
+        P_mech=power["P_mech"],
         energy_J=float(w @ power["P_w"]),
         energy_loss_J=float(w @ power["P_loss"]),
         energy_mech_J=float(w @ power["P_mech"]),
         energy_potential_change_J=float(potential[1] - potential[0]),
         energy_no_regen_J=float(w @ np.clip(power["P_joint"], 0.0, None).sum(axis=1)),
-        tcp=tcp, p_ref=p_ref, error=error,
+        tcp=tcp,
+        p_ref=p_ref,
+        error=error,
         rmse_m=float(np.sqrt(np.mean(error**2))),  # eq. (5.20)
         max_error_m=float(error.max()),
-        t_dense=t_dense, error_dense=error_dense,
+        t_dense=t_dense,
+        error_dense=error_dense,
         rmse_dense_m=float(np.sqrt(np.mean(error_dense**2))),
         max_error_dense_m=float(error_dense.max()),
         limit_violations=limit_violations(traj, robot),

@@ -5,20 +5,22 @@ h(q) = p.  A projected Gauss-Newton iteration, warm-started from the previous pa
 almost all of them; where it stalls, SciPy's bounded least squares is tried from several seeds
 before a point is declared out of reach.
 """
+
 from __future__ import annotations
 
 import numpy as np
 from scipy.optimize import least_squares
 
+from poseopt.config.scenario import Scenario
 from poseopt.errors import FeasibilityError
-from poseopt.model import Robot
-from poseopt.scenario import Scenario
+from poseopt.model.robot import Robot
 
 TOL = 1e-9  # [m] residual below which a point counts as reached
 
 
-def solve_pose(robot: Robot, target: np.ndarray, seed: np.ndarray, free: np.ndarray,
-               tol: float = TOL) -> tuple[np.ndarray, float]:
+def solve_pose(
+    robot: Robot, target: np.ndarray, seed: np.ndarray, free: np.ndarray, tol: float = TOL
+) -> tuple[np.ndarray, float]:
     """q within the joint ranges with h(q) = target, moving only joints with ``free`` True.
 
     Returns the best pose found and its residual |target - h(q)| [m].
@@ -50,7 +52,9 @@ def solve_pose(robot: Robot, target: np.ndarray, seed: np.ndarray, free: np.ndar
 
     for x0 in seeds:
         x0 = np.clip(x0, lower[free] + 1e-12, upper[free] - 1e-12)
-        fit = least_squares(residual, x0, jac=jacobian, bounds=(lower[free], upper[free]), xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        fit = least_squares(
+            residual, x0, jac=jacobian, bounds=(lower[free], upper[free]), xtol=1e-15, ftol=1e-15, gtol=1e-15
+        )
         r = float(np.linalg.norm(fit.fun))
         if r < best_r:
             best_q, best_r = q.copy(), r
@@ -91,7 +95,9 @@ def start_pose(scenario: Scenario, robot: Robot) -> np.ndarray:
 def check_reachable(scenario: Scenario, robot: Robot, spacing: float = 0.01) -> None:
     """Every path point (every waypoint and every ``spacing`` of arc length) within reach."""
     path = scenario.path
-    s = np.unique(np.concatenate([path.waypoint_s, np.linspace(0.0, path.length, int(np.ceil(path.length / spacing)) + 1)]))
+    s = np.unique(
+        np.concatenate([path.waypoint_s, np.linspace(0.0, path.length, int(np.ceil(path.length / spacing)) + 1)])
+    )
     points = path.position(s)
     q = start_pose(scenario, robot)
     free = np.ones(robot.n, bool)
@@ -123,7 +129,7 @@ def max_tcp_speed(scenario: Scenario, robot: Robot) -> float:
             total += joint.max_speed
             continue
         lever = float(np.hypot(*scenario.chain.tcp))
-        for k in joints[i + 1:]:
+        for k in joints[i + 1 :]:
             lever += float(np.hypot(*k.origin))
             if k.kind == "prismatic" and k.name in moving:
                 lever += max(abs(k.lower), abs(k.upper))
@@ -175,8 +181,7 @@ def tcp_acceleration_warning(scenario: Scenario, robot: Robot) -> str:
     names = {j.name for j in tail}
     offsets_zero = all(j.origin == (0.0, 0.0) for j in tail[1:]) and tuple(chain.tcp) == (0.0, 0.0)
     carried = [b for b in chain.bodies if b.joint in names]
-    if not offsets_zero or not carried or any(b.joint != tail[-1].name or tuple(b.com) != (0.0, 0.0)
-                                              for b in carried):
+    if not offsets_zero or not carried or any(b.joint != tail[-1].name or tuple(b.com) != (0.0, 0.0) for b in carried):
         return ""
     mass = sum(b.mass for b in carried)
     path, feed = scenario.path, scenario.timing.feed
@@ -193,7 +198,9 @@ def tcp_acceleration_warning(scenario: Scenario, robot: Robot) -> str:
     if ratio <= 1.0:
         return ""
     radius = 1e3 / max(np.linalg.norm(path.curvature_vector(s[i])), 1e-300)
-    return (f"the path demands {np.linalg.norm(accel[i]):.0f} m/s^2 at the TCP at s = {s[i]:.3f} m (radius {radius:.2f} mm "
-            f"at the feed {feed:.3g} m/s): {ratio:.1f} x what {joint.name}'s {joint.max_effort:g} N give the "
-            f"{mass:g} kg it carries, so no motion follows the path exactly there; the collocation methods meet "
-            f"it at their collocation points only (see max_error_dense_m)")
+    return (
+        f"the path demands {np.linalg.norm(accel[i]):.0f} m/s^2 at the TCP at s = {s[i]:.3f} m (radius {radius:.2f} mm "
+        f"at the feed {feed:.3g} m/s): {ratio:.1f} x what {joint.name}'s {joint.max_effort:g} N give the "
+        f"{mass:g} kg it carries, so no motion follows the path exactly there; the collocation methods meet "
+        f"it at their collocation points only (see max_error_dense_m)"
+    )

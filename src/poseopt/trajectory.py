@@ -1,4 +1,5 @@
 """The one result type every method returns."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -6,7 +7,6 @@ from typing import Any
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
-
 
 UNFINISHED = ("interrupted", "failed")  # the statuses of a run that stopped before its end
 

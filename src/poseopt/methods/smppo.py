@@ -1,208 +1,30 @@
-"""Method D, sMPPO: MPPO with the timing law optimised too (paper Sect. 6, eq. 6.1-6.10).
+"""Method D, sMPPO (paper Sect. 6): the receding horizon with the timing law optimised too."""
 
-The horizon NLP is MPPO's (:func:`~poseopt.methods.mppo.build_horizon_nlp` with the path): the
-path parameter s and the feed sd are collocated states, the path acceleration sdd one more
-control, the servo constraint is p(s(t)) = h(q(t)) at the same points as in C's formulations,
-0 <= feed_min <= sd <= feed_max, and the cost is the drive energy minus lambda * sd^2 (eq. 6.10
-prints s(t)^2, which would reward being far along the path rather than moving: with s^2 the same
-reward is earned by standing still at the end of the path as by moving).
-
-What the horizon's end is worth (:class:`ScaledTiming`): a 1.6 s horizon sees nothing of the task
-after it, so with a small lambda the cheapest plan is to stand still -- holding costs the same
-wherever the robot stands, and the horizon never sees that the task then never ends.  The
-terminal cost therefore values the path left after the horizon: each metre of it costs at least
-the holding power for the time it takes at the highest feed, P_hold(q) / feed_max [J/m], or the
-drive losses per metre of path so far where that is more (or the scenario's ``progress_weight``).
-A run whose feed stays below 1 mm/s for ``stall_time`` seconds short of the end is stopped and
-says so (status "degraded", ``stopped``).  Once a plan is at the end (within ARRIVE_TOL) for the
-last quarter of its horizon -- or reaches it by its horizon's end while the robot is within
-NEAR_END of it -- the end of that horizon becomes a fixed terminal time: from it on,
-s = L and every joint at rest at the interval boundaries (a plan that meets it still meets it
-shifted; rest bounds at an arrival time predicted anew at each step were seen to stop the robot
-short of the end, and rest required only at the receding horizon's end let the nullspace motion
-go on for ever).  From then on (docs/method-d.md, "The end phase"): the terminal credit and
-hold time end for good, as in C's last horizons; the feed is no longer rewarded (for a fixed
-distance in a fixed time the reward only favours stop-and-go); after the end time only the
-losses count (as in C); and from the end time, or from when the path is done if earlier,
-s = L and sd = 0 follow from sdd = 0 (left free, their bounds and s' = sd are all active at
-once; fixed by bounds, the collocation equations of s are equations in fixed variables only).
-The duration is a result: the run ends when the path is done and the robot at rest.
-"""
 from __future__ import annotations
 
 import time
 
 import numpy as np
 
-from poseopt.methods.ik import IKTerms
-from poseopt.methods.mppo import HorizonNLP, assemble, build_horizon_nlp, receding
-from poseopt.methods.receding import extend_last_interval, holding_torques, ik_states, interval_energy
-from poseopt.model import DriveModel, Robot
-from poseopt.path import ReferencePath
-from poseopt.scenario import SMPPOSettings
+from poseopt.config.settings import SMPPOSettings
+from poseopt.methods.assemble import assemble
+from poseopt.methods.mppo import receding
+from poseopt.model.drives import DriveModel
+from poseopt.model.robot import Robot
+from poseopt.mpc.scaled_timing import ScaledTiming
+from poseopt.ocp.transcription import build_horizon_nlp
+from poseopt.path.spline import ReferencePath
 from poseopt.trajectory import CollocationTrajectory
 
-END_TOL = 1e-6  # [m] s within this of L counts as the path's end
-ARRIVE_TOL = 1e-4  # [m] a plan this close to L for the last quarter of its horizon has arrived: the end
-# time is fixed (and the bounds then close the gap). The progress term's pull on the last micrometres
-# is below IPOPT's tolerance: on the reference a plan crept the last 40 um in 3 s and never got within END_TOL
-NEAR_END = 1e-3  # [m] a robot this close to L whose plan reaches L (within ARRIVE_TOL) by its horizon's end has
-# arrived too: otherwise each plan arrives at its own horizon's end, the next one a step later (the costs
-# do not care when within the horizon the last millimetre is done; seen on the reference with the
-# "insert" warm start: 0.4 mm crept in 3 s at 0.1 mm/s, the plans at L - 2 um at their ends, until the stall rule)
-PATH_SLACK = 1e-3  # [m] s <= L + this where s = L follows from the collocation equations (the path holds its end point beyond L)
-STALL_FEED = 1e-3  # [m/s] a feed below this for stall_time seconds, short of the end, is a stall
-MIN_TRAVEL = 0.05  # [m] the loss per metre so far counts from this much path on
 
-
-class ScaledTiming:
-    """What the receding-horizon loop needs to know about a task whose timing law is optimised."""
-
-    def __init__(self, nlp: HorizonNLP, path: ReferencePath, settings: SMPPOSettings) -> None:
-        self.nlp, self.path, self.settings = nlp, path, settings
-        self.max_steps = int(np.ceil(settings.max_duration / settings.h - 1e-9))
-        self.i_s = 2 * nlp.n  # index of s in the state; sd follows it
-        self.rest_from: float | None = None  # [s] the end and rest are required from this time on
-        self.done_from: float | None = None  # [s] the path is done (s = L) from this time on
-        self.loss = 0.0  # [J] drive losses of the applied intervals
-        self.travelled = 0.0  # [m] s reached
-        self.slow_since: float | None = None  # [s] since when the feed has been below STALL_FEED
-
-    def holding_power(self, q: np.ndarray) -> float:
-        """P_w at rest in pose q: the drives' losses under the holding torque -g(q) [W]."""
-        robot, drives = self.nlp.robot, self.nlp.drives
-        tau = -np.asarray(robot.gravity(q)).ravel()
-        return float(drives.power(tau, np.zeros(robot.n))[0])
-
-    def step(self, x: np.ndarray, t0: float, u_prev: np.ndarray, plan: np.ndarray | None):
-        nlp, settings, length = self.nlp, self.settings, self.path.length
-        s_end = self._plan_s(x, plan)[-1]
-        arrives = self.rest_from is not None or self.fixes_end(x, plan)
-        remaining = -1.0 if arrives else (length - s_end) / settings.feed_max  # path time left, at least
-        progress = settings.progress_weight
-        if progress is None:  # what a metre of the rest of the path costs, at least: the holding
-            # power at the highest feed, or the loss per metre so far if that is more
-            progress = max(self.holding_power(x[: nlp.n]) / settings.feed_max,
-                           self.loss / self.travelled if self.travelled > MIN_TRAVEL else 0.0)
-        if arrives and self.rest_from is None:  # from now on: at the end and at rest by this time
-            self.rest_from = t0 + nlp.N * settings.h
-        if self.done_from is None and x[self.i_s] >= length - END_TOL:  # the path is done: s = L from
-            # now on (from this interval's end on if the state is not exactly there yet)
-            exact = x[self.i_s] == length and x[self.i_s + 1] == 0.0
-            self.done_from = t0 if exact else t0 + settings.h
-        rest_from = np.inf if self.rest_from is None else self.rest_from
-        # Once the end time is fixed, the feed reward has bought what it can (finishing sooner) and
-        # would only distort the rest: for a fixed distance in a fixed time, the integral of sd^2
-        # is largest for stop-and-go (seen: a stop, then a dash at the highest feed to the end).
-        p = nlp.parameters(x, None, remaining, u_prev, progress, feed_reward=self.rest_from is None,
-                           after_end=nlp.after_end(t0, rest_from), path_done=self._path_done(t0))
-        lbx, ubx = nlp.bounds(t0, rest_from)
-        if self.rest_from is not None or self.done_from is not None:
-            lbx, ubx = self._at_the_end(lbx, ubx, t0)
-        return p, lbx, ubx
-
-    def _plan_s(self, x: np.ndarray, plan: np.ndarray | None) -> np.ndarray:
-        """(N,) s at the ends of the (shifted) plan's intervals; without a plan, where s is now."""
-        return self.nlp.unpack(plan)[0][:, -1, self.i_s] if plan is not None else np.full(self.nlp.N, x[self.i_s])
-
-    def fixes_end(self, x: np.ndarray, plan: np.ndarray | None) -> bool:
-        """Whether :meth:`step` fixes the end time at this step (False once it is fixed): the plan
-        at the path's end (and so its TCP at rest) for the last quarter of its horizon, so that rest
-        can be required from the horizon's end on without asking for a sudden stop; or the robot
-        within NEAR_END of it and the plan there by its end; or the path done.  A plan's tail is
-        what decides it, so the loop has a real-time iteration's plan converged first."""
-        if self.rest_from is not None:  # (fixed already)
-            return False
-        nlp, length = self.nlp, self.path.length
-        s_plan = self._plan_s(x, plan)
-        settled = s_plan[-max(1, nlp.N // 4):] >= length - ARRIVE_TOL
-        nearly = x[self.i_s] >= length - NEAR_END and s_plan[-1] >= length - ARRIVE_TOL  # the last millimetre
-        return bool(settled.all()) or nearly or x[self.i_s] >= length - END_TOL
-
-    def relax(self, t0: float) -> bool:
-        """Where the fixed terminal time makes a step infeasible, move it later by a quarter horizon."""
-        settings = self.settings
-        if self.rest_from is None or self.rest_from > t0 + self.nlp.N * settings.h:
-            return False
-        if self.rest_from >= settings.max_duration:
-            return False
-        self.rest_from = min(settings.max_duration, self.rest_from + max(settings.h, 0.25 * self.nlp.N * settings.h))
-        return True
-
-    def _at_the_end(self, lbx: np.ndarray, ubx: np.ndarray, t0: float) -> tuple[np.ndarray, np.ndarray]:
-        """Bounds from the end time (``rest_from``, where ``bounds`` sets qd = 0 at the interval
-        boundaries) or from when the path was done, if earlier: s = L and sd = 0 at the first
-        boundary at or after that time, and in the intervals that start there or later sdd = 0,
-        so that s = L and sd = 0 follow from the collocation equations, with s <= L, sd >= 0 and
-        s_j >= s_{j-1} (``path_done``) let go.  Each of the alternatives failed on the reference
-        end: left free, those bounds and s' = sd are all active at once (more active constraints
-        than variables: IPOPT took 5-36 s a step); fixed by bounds, s' = sd and sd' = sdd become
-        equations in fixed variables only, IPOPT finds "too few degrees of freedom", relaxes the
-        fixed bounds and hit the time cap in the steps between the path's end and the end time."""
-        nlp, n, length, end_from = self.nlp, self.nlp.n, self.path.length, self._end_from
-        (lo, lo_u), (hi, hi_u) = nlp.unpack(lbx), nlp.unpack(ubx)
-        after = nlp.starting_from(t0, end_from).astype(bool)
-        ends = nlp.collocation_times(t0)[:, -1]
-        first = ~after & (ends >= end_from - 1e-12)  # the interval that ends at the first boundary from then on
-        lo[first, -1, self.i_s] = hi[first, -1, self.i_s] = length
-        lo[first, -1, self.i_s + 1] = hi[first, -1, self.i_s + 1] = 0.0
-        lo_u[after, :, n] = hi_u[after, :, n] = 0.0
-        lo[after, :, self.i_s], hi[after, :, self.i_s] = 0.0, length + PATH_SLACK
-        lo[after, :, self.i_s + 1], hi[after, :, self.i_s + 1] = -self.settings.feed_max, self.settings.feed_max
-        return nlp.pack(lo, lo_u), nlp.pack(hi, hi_u)
-
-    @property
-    def _end_from(self) -> float:
-        """[s] from when s = L: the end time or when the path was done, whichever is earlier (inf: not yet)."""
-        return min(t for t in (self.rest_from, self.done_from, np.inf) if t is not None)
-
-    def _path_done(self, t0: float) -> np.ndarray:
-        """(N,) 1 for the intervals in which the path is done (see :meth:`_at_the_end`)."""
-        return self.nlp.starting_from(t0, self._end_from)
-
-    def cold_guess(self, terms: IKTerms, x: np.ndarray, t0: float) -> np.ndarray:
-        """IK along the path at a constant feed from the current s (half the highest feed from rest)."""
-        nlp, settings, length = self.nlp, self.settings, self.path.length
-        feed = float(np.clip(x[self.i_s + 1], 0.5 * settings.feed_max, settings.feed_max))
-        times = nlp.collocation_times(t0)
-        s = np.minimum(length, x[self.i_s] + feed * (times - t0))
-        sd = np.where(s < length, feed, 0.0)
-        q, qd = ik_states(nlp, terms, x, self.path.position(s.ravel()).reshape(nlp.N, nlp.d, 2), t0)
-        xs = np.concatenate([q, qd, s[:, :, None], sd[:, :, None]], axis=2)
-        tau = holding_torques(nlp, q)
-        return nlp.pack(xs, np.concatenate([tau, np.zeros(tau.shape[:2] + (1,))], axis=2))
-
-    def extend(self, terms: IKTerms, plan: np.ndarray, t0: float) -> np.ndarray:
-        """The shifted plan with its new last interval moved on along the path at the feed."""
-        return extend_last_interval(self.nlp, terms, plan, lambda xs: self.path.position(xs[:, self.i_s]))
-
-    def applied(self, states: np.ndarray, controls: np.ndarray, t: float) -> str:
-        """Keep the loss per metre of path so far (the progress weight), and stop a stalled run."""
-        self.loss += interval_energy(self.nlp, states, controls, part=1)
-        s, sd = states[-1, self.i_s], states[-1, self.i_s + 1]
-        self.travelled = s
-        if s >= self.path.length - END_TOL or sd > STALL_FEED:
-            self.slow_since = None
-        elif self.slow_since is None:
-            self.slow_since = t
-        elif t - self.slow_since >= self.settings.stall_time:
-            return (f"the feed stayed below {STALL_FEED:g} m/s for {self.settings.stall_time:g} s at s = {s:.4f} m "
-                    f"of {self.path.length:.4f} m (t = {t:.2f} s): stalled, the path not done")
-        return ""
-
-    def path_done(self, x: np.ndarray, t: float) -> bool:
-        return bool(x[self.i_s] >= self.path.length - END_TOL)
-
-    def rest_control(self, x: np.ndarray) -> np.ndarray:
-        return np.append(-np.asarray(self.nlp.robot.gravity(x[: self.nlp.n])).ravel(), 0.0)
-
-    def speeds(self, x: np.ndarray) -> np.ndarray:
-        """Everything that must be zero at rest: the joint velocities and the feed."""
-        return np.append(x[self.nlp.n: 2 * self.nlp.n], x[self.i_s + 1])
-
-
-def smppo(robot: Robot, drives: DriveModel, path: ReferencePath, q0: np.ndarray, settings: SMPPOSettings,
-          method: str = "smppo") -> CollocationTrajectory:
+def smppo(
+    robot: Robot,
+    drives: DriveModel,
+    path: ReferencePath,
+    q0: np.ndarray,
+    settings: SMPPOSettings,
+    method: str = "smppo",
+) -> CollocationTrajectory:
     """Method D: receding-horizon sMPPO; the duration is part of the result."""
     started = time.perf_counter()
     nlp = build_horizon_nlp(robot, drives, settings, path)
@@ -210,14 +32,16 @@ def smppo(robot: Robot, drives: DriveModel, path: ReferencePath, q0: np.ndarray,
     task = ScaledTiming(nlp, path, settings)
     run = receding(nlp, task, x0, method)
     trajectory = assemble(nlp, run, None, None, method, time.perf_counter() - started)
-    trajectory.info.update({
-        "timing_law": "optimised",
-        "feed_weight": settings.feed_weight,
-        "feed_limits_m_s": [settings.feed_min, settings.feed_max],
-        "progress_weight": settings.progress_weight if settings.progress_weight is not None else "holding",
-        "feed_max_reached_m_s": float(trajectory.sd.max()),
-    })
+    trajectory.info.update(
+        {
+            "timing_law": "optimised",
+            "feed_weight": settings.feed_weight,
+            "feed_limits_m_s": [settings.feed_min, settings.feed_max],
+            "progress_weight": settings.progress_weight if settings.progress_weight is not None else "holding",
+            "feed_max_reached_m_s": float(trajectory.sd.max()),
+        }
+    )
     return trajectory
 
 
-__all__ = ["ScaledTiming", "smppo"]
+__all__ = ["smppo"]

@@ -9,6 +9,7 @@ Per joint i, with motor torque tau_m = tau / K_g and motor speed qd_m = K_g qd:
 All matrices are diagonal (one drive per joint), as in the paper.  P_mech is negative while a
 drive brakes; E = integral of P_w then counts the energy fed back (regeneration).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass

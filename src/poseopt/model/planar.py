@@ -17,6 +17,7 @@ Locking joints (held at a fixed value) turns the rest into a smaller robot with 
 the 3-joint robot of the paper is the 5-joint one with the hexapod locked at its centre, which
 lumps the hexapod base and platform into one point mass at the flange, as the spec requires.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -65,6 +66,9 @@ class ChainSpec:
     @property
     def names(self) -> list[str]:
         return [j.name for j in self.joints]
+
+
+PLANE = ("x", "y")  # the task: the TCP position in the vertical x-y plane
 
 
 def _rot(theta: ca.SX) -> ca.SX:
@@ -122,9 +126,7 @@ def build_robot(chain: ChainSpec, locked: dict[str, float] | None = None) -> Rob
     kinetic = 0.5 * qd.T @ mass_matrix @ qd  # eq. (4.14)
     coriolis = ca.jacobian(mass_matrix @ qd, q) @ qd - ca.gradient(kinetic, q)
 
-    joints = tuple(
-        Joint(j.name, j.kind, j.lower, j.upper, j.max_speed, j.max_effort) for j in free
-    )
+    joints = tuple(Joint(j.name, j.kind, j.lower, j.upper, j.max_speed, j.max_effort) for j in free)
     return Robot(
         joints=joints,
         forward_kinematics=ca.Function("h", [q], [tcp], ["q"], ["tcp"]),
@@ -136,6 +138,7 @@ def build_robot(chain: ChainSpec, locked: dict[str, float] | None = None) -> Rob
         kinetic_energy=ca.Function("T", [q, qd], [kinetic], ["q", "qd"], ["T"]),
         key_points=ca.Function("key_points", [q], [ca.horzcat(*points)], ["q"], ["points"]),
         key_point_names=tuple(point_names),
+        task_names=PLANE,
         locked=tuple(locked.items()),
     )
 

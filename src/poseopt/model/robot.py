@@ -8,6 +8,7 @@ paper's sign convention, eq. (2.1):
 so ``g`` is the generalised gravitational *force* (g = -dV/dq) and the inverse dynamics are
 tau = M qdd + k - g.  Nothing downstream knows how the model was built.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -31,23 +32,24 @@ class Joint:
 
 @dataclass(frozen=True)
 class Robot:
-    """Kinematics and dynamics of a planar robot as CasADi functions.
+    """Kinematics and dynamics of a robot as CasADi functions.
 
     Functions take column vectors; the numeric helpers below take and return NumPy arrays,
     one row per sample where they accept batches.
     """
 
     joints: tuple[Joint, ...]
-    forward_kinematics: ca.Function  # q -> TCP position h(q), (2,)   eq. (2.3)
-    jacobian: ca.Function  # q -> J(q) = dh/dq, (2, n)                  eq. (2.4)
+    forward_kinematics: ca.Function  # q -> the task coordinates h(q), (task_dim,)   eq. (2.3)
+    jacobian: ca.Function  # q -> J(q) = dh/dq, (task_dim, n)                       eq. (2.4)
     mass_matrix: ca.Function  # q -> M(q), (n, n)                       eq. (2.1)
     coriolis: ca.Function  # (q, qd) -> k(q, qd), (n,)                  eq. (2.1)
     gravity: ca.Function  # q -> g(q) = -dV/dq, (n,)                    eq. (2.1)
     potential_energy: ca.Function  # q -> V(q)
     kinetic_energy: ca.Function  # (q, qd) -> T = qd' M qd / 2          eq. (4.14)
-    key_points: ca.Function  # q -> (2, m) points to draw: base, each joint (and a prismatic joint's
-    #                          moved end, '<name>_end'), flange, TCP
+    key_points: ca.Function  # q -> (space dimension, m) points to draw: base, each joint (and a
+    #                          prismatic joint's moved end, '<name>_end'), flange, TCP
     key_point_names: tuple[str, ...]
+    task_names: tuple[str, ...]  # the task coordinates h(q) gives, e.g. ("x", "y") for a planar TCP position
     locked: tuple[tuple[str, float], ...] = ()  # joints of the full chain held fixed here
 
     # ----------------------------------------------------------------- plain facts
@@ -58,6 +60,11 @@ class Robot:
     @property
     def names(self) -> list[str]:
         return [j.name for j in self.joints]
+
+    @property
+    def task_dim(self) -> int:
+        """How many task coordinates the servo constraint p(s) = h(q) fixes."""
+        return len(self.task_names)
 
     @property
     def lower(self) -> np.ndarray:
@@ -101,7 +108,7 @@ class Robot:
 
     # ----------------------------------------------------------------- batches
     def tcp(self, q: np.ndarray) -> np.ndarray:
-        """TCP positions h(q) for a batch of poses, (N, 2)."""
+        """Task coordinates h(q) (the TCP position) for a batch of poses, (N, task_dim)."""
         return _batch(self.forward_kinematics, q)
 
     def potential(self, q: np.ndarray) -> np.ndarray:
@@ -109,14 +116,14 @@ class Robot:
         return _batch(self.potential_energy, q)[:, 0]
 
     def points(self, q: np.ndarray) -> np.ndarray:
-        """Key points for drawing, (N, m, 2) in the order of ``key_point_names``."""
+        """Key points for drawing, (N, m, space dimension) in the order of ``key_point_names``."""
         q2 = np.atleast_2d(np.asarray(q, float))
-        out = np.asarray(self.key_points.map(q2.shape[0])(q2.T))  # (2, m*N)
+        out = np.asarray(self.key_points.map(q2.shape[0])(q2.T))  # (dimension, m*N)
         m = len(self.key_point_names)
-        return out.T.reshape(q2.shape[0], m, 2)
+        return out.T.reshape(q2.shape[0], m, self.key_points.size1_out(0))
 
     def point(self, name: str, q: np.ndarray) -> np.ndarray:
-        """One named key point (e.g. ``"flange"``) for a batch of poses, (N, 2)."""
+        """One named key point (e.g. ``"flange"``) for a batch of poses, (N, space dimension)."""
         return self.points(q)[:, self.key_point_names.index(name), :]
 
 

@@ -1,4 +1,5 @@
 """The DIN ISO 9283 style test path of the spec ("Path" section), as waypoints."""
+
 from __future__ import annotations
 
 import numpy as np

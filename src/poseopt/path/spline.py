@@ -7,6 +7,7 @@ on every knot span; then the curve is re-sampled at equal arc-length steps insid
 a cubic B-spline in s through the waypoints and those points.  The result passes through every
 waypoint and has |dp/ds| = 1 up to the re-sampling error, checked by the tests.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -37,9 +38,7 @@ class ReferencePath:
     source: str = field(default="")
 
     @classmethod
-    def from_waypoints(
-        cls, waypoints: np.ndarray, speed_tol: float = 2e-4, source: str = ""
-    ) -> ReferencePath:
+    def from_waypoints(cls, waypoints: np.ndarray, speed_tol: float = 2e-4, source: str = "") -> ReferencePath:
         """Interpolate waypoints (at least 2, no two consecutive ones equal).
 
         Spans are re-sampled more finely, by halving, until |dp/ds| - 1 is below ``speed_tol``

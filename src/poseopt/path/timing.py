@@ -1,9 +1,33 @@
-"""Timing laws s(t) with their first two derivatives (eq. 3.1-3.3)."""
+"""Timing laws s(t) with their first two derivatives (eq. 3.1-3.3), and the registry of them.
+
+A timing law is selected by ``[timing] law`` (default ``"ramped"``); its options are the other
+``[timing]`` keys, declared as settings (``config/settings.py``) and checked by the loader.  A new
+law is one options class with a ``build(path)`` method, and one entry of :data:`TIMING_LAWS`.
+"""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
+
+from poseopt.config.settings import setting
+
+
+class TimingLaw(Protocol):
+    """s(t) on [0, duration] from rest at s = 0 to rest at s = length."""
+
+    length: float  # L [m]
+    duration: float  # T [s]
+
+    def evaluate(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(s, sd, sdd) at times t; at rest at the path's ends before 0 and after T."""
+        ...
+
+    def s(self, t: np.ndarray | float) -> np.ndarray:
+        """s(t) alone."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -51,3 +75,25 @@ class RampedFeed:
 
     def s(self, t: np.ndarray | float) -> np.ndarray:
         return self.evaluate(t)[0]
+
+
+@dataclass(frozen=True)
+class RampedOptions:
+    """``[timing] law = "ramped"``: the constant feed with quintic ramps over ``duration``."""
+
+    duration: float = setting(unit="s", gt=0.0, doc="total duration, ramps included")
+    ramp: float = setting(1.0, "s", gt=0.0, doc="each quintic ramp")
+
+    def problem(self) -> tuple[str, str] | None:
+        """(field, message) if the options do not fit together, else None."""
+        if self.duration < 2 * self.ramp:
+            return "duration", f"must be >= 2 ramps = {2 * self.ramp:g} s, got {self.duration:g}"
+        return None
+
+    def build(self, length: float) -> RampedFeed:
+        return RampedFeed(length=length, duration=self.duration, ramp=self.ramp)
+
+
+TIMING_LAWS: dict[str, type] = {"ramped": RampedOptions}  # [timing] law -> its options class
+
+__all__ = ["TIMING_LAWS", "RampedFeed", "RampedOptions", "TimingLaw"]

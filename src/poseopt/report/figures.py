@@ -6,6 +6,7 @@ Fig. 6 / 9: TCP and flange paths of C / D (D with markers equidistant in time).
 Fig. 7: tracking error between the collocation points.  Fig. 8: joint states and E(t), B and C.
 Fig. 10: D's timing law against the reference.  Fig. 11 / 12: E(t) / its mechanical part, all methods.
 """
+
 from __future__ import annotations
 
 import os
@@ -19,14 +20,19 @@ from matplotlib import colormaps, rc_context
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
-from poseopt.methods import METHODS
+from poseopt.methods.registry import METHODS
 
 if TYPE_CHECKING:
     from poseopt.api import Result
 
 LABELS = {name: spec.label for name, spec in METHODS.items()}  # the paper's letters and names
-COLORS = {"ik": "tab:blue", "energy-ik": "tab:orange", "mppo": "tab:green", "mppo-3joint": "tab:olive",
-          "smppo": "tab:red"}
+COLORS = {
+    "ik": "tab:blue",
+    "energy-ik": "tab:orange",
+    "mppo": "tab:green",
+    "mppo-3joint": "tab:olive",
+    "smppo": "tab:red",
+}
 MAX_PLOT_POINTS = 4000
 
 
@@ -40,8 +46,9 @@ def save(fig: Figure, folder: Path, name: str) -> list[Path]:
         os.close(fd)
         try:
             with rc_context({"svg.hashsalt": "poseopt"}):  # fixed SVG ids and no date: same result, same file
-                fig.savefig(tmp, format=ext, dpi=150, bbox_inches="tight",
-                            metadata={"Date": None} if ext == "svg" else None)
+                fig.savefig(
+                    tmp, format=ext, dpi=150, bbox_inches="tight", metadata={"Date": None} if ext == "svg" else None
+                )
             os.replace(tmp, target)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
@@ -85,8 +92,11 @@ def fig3_poses(results: Sequence[Result], instants: int = 9) -> Figure:
                 cart = p[names.index(f"{first.name}_end")]
                 ax.add_patch(Rectangle((cart[0] - 0.15, cart[1] - 0.08), 0.3, 0.16, color=c, alpha=0.5))
         ax.set_aspect("equal")
-        ax.set_title(f"{LABELS.get(result.method, result.method)}: robot at {instants} instants "
-                     f"(dark: t = 0, light: t = {tr.t[-1]:.0f} s)", fontsize=9)
+        ax.set_title(
+            f"{LABELS.get(result.method, result.method)}: robot at {instants} instants "
+            f"(dark: t = 0, light: t = {tr.t[-1]:.0f} s)",
+            fontsize=9,
+        )
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
         ax.legend(loc="upper right", fontsize=7)
@@ -154,8 +164,7 @@ def fig6_paths(result: Result, zoom: float = 0.12, marker_every: float | None = 
         if marker_every:
             t_marks = np.arange(0.0, result.trajectory.t[-1], marker_every)
             marks = result.robot.tcp(result.trajectory.sample(t_marks)[0])
-            ax.plot(marks[:, 0], marks[:, 1], "o", color="tab:red", ms=2.0,
-                    label=f"TCP every {marker_every:g} s")
+            ax.plot(marks[:, 0], marks[:, 1], "o", color="tab:red", ms=2.0, label=f"TCP every {marker_every:g} s")
         ax.set_aspect("equal")
         ax.set_xlabel("x [m]")
     ax_all.set_ylabel("y [m]")
@@ -179,8 +188,10 @@ def fig7_errors(results: Sequence[Result]) -> Figure:
     ax = fig.subplots()
     for result in results:
         ev, info = result.evaluation, result.trajectory.info
-        label = (f"{LABELS.get(result.method, result.method)}, {info.get('formulation', '')}, "
-                 f"h = {1e3 * info.get('h_s', 0):.2f} ms: RMSE {ev.rmse_dense_m:.2e} m, max {ev.max_error_dense_m:.2e} m")
+        label = (
+            f"{LABELS.get(result.method, result.method)}, {info.get('formulation', '')}, "
+            f"h = {1e3 * info.get('h_s', 0):.2f} ms: RMSE {ev.rmse_dense_m:.2e} m, max {ev.max_error_dense_m:.2e} m"
+        )
         h = info.get("h_s")
         if h:  # the error is ~0 at the collocation points: draw its largest value in each interval
             k = np.floor(ev.t_dense / h + 1e-9).astype(int)
@@ -209,8 +220,7 @@ def fig8_states_energy(results: Sequence[Result]) -> Figure:
     for result in results:
         tr = result.trajectory
         k = _thin(len(tr.t))
-        style = {"color": COLORS.get(result.method), "lw": 1.1,
-                 "label": LABELS.get(result.method, result.method)}
+        style = {"color": COLORS.get(result.method), "lw": 1.1, "label": LABELS.get(result.method, result.method)}
         for j, name in enumerate(result.robot.names):
             axes[names.index(name)].plot(tr.t[k], tr.q[k, j], **style)
         energy = result.evaluation.cumulative_energy(tr.quadrature_weights())
@@ -262,8 +272,13 @@ def fig11_energy(results: Sequence[Result], part: str = "P_w") -> Figure:
         tr = result.trajectory
         k = _thin(len(tr.t))
         energy = result.evaluation.cumulative_energy(tr.quadrature_weights(), part)
-        ax.plot(tr.t[k], energy[k], color=COLORS.get(result.method), lw=1.2,
-                label=f"{LABELS.get(result.method, result.method)}: {energy[-1]:.0f} J")
+        ax.plot(
+            tr.t[k],
+            energy[k],
+            color=COLORS.get(result.method),
+            lw=1.2,
+            label=f"{LABELS.get(result.method, result.method)}: {energy[-1]:.0f} J",
+        )
     what = "E(t) = integral of P_w" if part == "P_w" else "mechanical part, integral of P_mech = tau' qd"
     ax.set_title(f"Energy {what}", fontsize=9)
     ax.set_xlabel("t [s]")

@@ -1,4 +1,5 @@
 """Result files (spec, "Output files"): ``trajectory.csv`` and ``summary.json``, written atomically."""
+
 from __future__ import annotations
 
 import csv
@@ -7,18 +8,26 @@ import json
 import os
 import tempfile
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from poseopt.api import Result
-    from poseopt.scenario import Scenario
+from poseopt import __version__
+from poseopt.api import SUMMARY_KEYS, Result, robot_for
+from poseopt.config.scenario import Scenario
+from poseopt.evaluate import evaluate
+from poseopt.ocp.collocation import Collocation
+from poseopt.trajectory import UNFINISHED, CollocationTrajectory, Trajectory
 
 
-def trajectory_columns(joints: list[str]) -> list[str]:
-    return (["t", "s"] + [f"{p}_{j}" for p in ("q", "qd", "qdd", "tau") for j in joints]
-            + ["p_ref_x", "p_ref_y", "tcp_x", "tcp_y", "P_w", "P_loss", "P_mech"])
+def trajectory_columns(joints: list[str], task: tuple[str, ...]) -> list[str]:
+    """trajectory.csv's header for these joints and task coordinates (("x", "y"): the planar TCP)."""
+    return (
+        ["t", "s"]
+        + [f"{p}_{j}" for p in ("q", "qd", "qdd", "tau") for j in joints]
+        + [f"p_ref_{a}" for a in task]
+        + [f"tcp_{a}" for a in task]
+        + ["P_w", "P_loss", "P_mech"]
+    )
 
 
 def write_atomic(path: Path, text: str) -> None:
@@ -44,7 +53,7 @@ def write_result(result: Result, folder: str | Path) -> Path:
     folder = Path(folder)
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(trajectory_columns(result.robot.names))
+    writer.writerow(trajectory_columns(result.robot.names, result.robot.task_names))
     writer.writerows([[repr(float(v)) for v in row] for row in trajectory_table(result)])
     write_atomic(folder / "trajectory.csv", buffer.getvalue())
     write_atomic(folder / "summary.json", json.dumps(result.summary(), indent=2) + "\n")
@@ -60,29 +69,27 @@ def read_result(folder: str | Path, scenario: Scenario, method: str, finished_on
     The trajectory is rebuilt from ``trajectory.csv`` (written with every digit, so exactly) and
     evaluated again, so figures and tables come out as from a fresh run.
     """
-    from poseopt import __version__
-    from poseopt.api import SUMMARY_KEYS, Result, robot_for
-    from poseopt.evaluate import evaluate
-    from poseopt.methods.collocation import Collocation
-    from poseopt.trajectory import UNFINISHED, CollocationTrajectory, Trajectory
-
     folder = Path(folder)
     try:
         summary = json.loads((folder / "summary.json").read_text())
         with open(folder / "trajectory.csv", newline="") as fh:
             rows = list(csv.reader(fh))
         robot = robot_for(scenario, method)
-        if (summary.get("method") != method or summary.get("scenario_digest") != scenario.digest
-                or summary.get("poseopt_version") != __version__ or summary.get("status") is None
-                or (finished_only and summary.get("status") in UNFINISHED)
-                or rows[0] != trajectory_columns(robot.names)):
+        if (
+            summary.get("method") != method
+            or summary.get("scenario_digest") != scenario.digest
+            or summary.get("poseopt_version") != __version__
+            or summary.get("status") is None
+            or (finished_only and summary.get("status") in UNFINISHED)
+            or rows[0] != trajectory_columns(robot.names, robot.task_names)
+        ):
             return None
         data = np.array([[float(v) for v in row] for row in rows[1:]])
     except (OSError, ValueError, IndexError, KeyError):
         return None
     n = robot.n
     t, s = data[:, 0], data[:, 1]
-    q, qd, qdd, tau = (data[:, 2 + i * n: 2 + (i + 1) * n] for i in range(4))
+    q, qd, qdd, tau = (data[:, 2 + i * n : 2 + (i + 1) * n] for i in range(4))
     info = {k: v for k, v in summary.items() if k not in SUMMARY_KEYS}
     optimised = summary.get("timing_law") == "optimised"  # sMPPO: s is a collocated state
     if "degree" in summary:  # a collocation result: t_0, then d rows an interval
@@ -90,15 +97,29 @@ def read_result(folder: str | Path, scenario: Scenario, method: str, finished_on
         d = colloc.degree
         k_count = (len(t) - 1) // d
         x = np.concatenate([q, qd] + ([s[:, None]] if optimised else []), axis=1)
-        states = np.array([x[k * d: k * d + d + 1] for k in range(k_count)])
+        states = np.array([x[k * d : k * d + d + 1] for k in range(k_count)])
         weights = np.concatenate([[0.0], np.tile(h * colloc.B, k_count)])
         if optimised:  # sd from the s polynomials, as the method itself reports it
             sd = colloc.rates(states[:, :, -1], h)
         else:
             sd = scenario.timing.evaluate(t)[1]
         trajectory: Trajectory = CollocationTrajectory(
-            method, robot.names, t, s, sd, q, qd, qdd, tau, weights=weights, info=info,
-            states=states, h=h, colloc=colloc, path_parameter=None if optimised else scenario.timing.s)
+            method,
+            robot.names,
+            t,
+            s,
+            sd,
+            q,
+            qd,
+            qdd,
+            tau,
+            weights=weights,
+            info=info,
+            states=states,
+            h=h,
+            colloc=colloc,
+            path_parameter=None if optimised else scenario.timing.s,
+        )
     else:
         sd = scenario.timing.evaluate(t)[1]
         trajectory = Trajectory(method, robot.names, t, s, sd, q, qd, qdd, tau, info=info)

@@ -1,4 +1,5 @@
 """One self-contained HTML report of a comparison: the table, every figure, the scenario, versions."""
+
 from __future__ import annotations
 
 import base64
@@ -41,25 +42,30 @@ def versions() -> dict[str, str]:
     return out
 
 
-def write_html_report(results: Sequence[Result], summaries: dict[str, dict[str, Any]], folder: Path,
-                      notes: Sequence[str] = ()) -> Path:
+def write_html_report(
+    results: Sequence[Result], summaries: dict[str, dict[str, Any]], folder: Path, notes: Sequence[str] = ()
+) -> Path:
     """``report.html`` in ``folder``: the figures found there embedded as PNG, no external file."""
     scenario = results[0].scenario
     esc = html.escape
     head = "".join(f"<th>{esc(c)}</th>" for c in COLUMNS)
-    body = "".join("<tr>" + "".join(f"<td>{esc(c)}</td>" for c in row) + "</tr>"
-                   for row in comparison_rows(summaries))
+    body = "".join("<tr>" + "".join(f"<td>{esc(c)}</td>" for c in row) + "</tr>" for row in comparison_rows(summaries))
     figures = []
     for stem, caption in FIGURES.items():
         png = folder / f"{stem}.png"
         if png.exists():
             data = base64.b64encode(png.read_bytes()).decode()
-            figures.append(f'<figure><img alt="{esc(stem)}" src="data:image/png;base64,{data}">'
-                           f"<figcaption>{esc(caption)}</figcaption></figure>")
+            figures.append(
+                f'<figure><img alt="{esc(stem)}" src="data:image/png;base64,{data}">'
+                f"<figcaption>{esc(caption)}</figcaption></figure>"
+            )
     status = "".join(
-        f"<li><b>{esc(m)}</b>: status {esc(str(s.get('status', '-')))}, solver {esc(json.dumps(s.get('solver_status', {})))}"
-        + (f", fallback at {len(s['fallback_steps'])} steps" if s.get("fallback_steps") else "") + "</li>"
-        for m, s in summaries.items())
+        f"<li><b>{esc(m)}</b>: status {esc(str(s.get('status', '-')))}, "
+        f"solver {esc(json.dumps(s.get('solver_status', {})))}"
+        + (f", fallback at {len(s['fallback_steps'])} steps" if s.get("fallback_steps") else "")
+        + "</li>"
+        for m, s in summaries.items()
+    )
     info = "".join(f"<tr><td>{esc(k)}</td><td>{esc(v)}</td></tr>" for k, v in versions().items())
     text = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>poseopt: {esc(scenario.name)}</title>

@@ -1,4 +1,5 @@
 """The comparison table printed by ``poseopt compare``, beside the paper's own figures."""
+
 from __future__ import annotations
 
 from typing import Any
@@ -11,8 +12,24 @@ PAPER = {
     "smppo": {"share": "4.78 %", "energy": "0.22 kJ", "duration": "25.1"},
 }
 
-COLUMNS = ("method", "energy J", "loss J", "mech J", "E-dV J", "no-regen J", "of A", "paper", "duration s",
-           "paper s", "RMSE m", "max err m", "solve s", "step ms", "cpu ms", "steps by")
+COLUMNS = (
+    "method",
+    "energy J",
+    "loss J",
+    "mech J",
+    "E-dV J",
+    "no-regen J",
+    "of A",
+    "paper",
+    "duration s",
+    "paper s",
+    "RMSE m",
+    "max err m",
+    "solve s",
+    "step ms",
+    "cpu ms",
+    "steps by",
+)
 
 
 def comparison_rows(summaries: dict[str, dict[str, Any]], reference: str = "ik") -> list[tuple[str, ...]]:
@@ -26,15 +43,26 @@ def comparison_rows(summaries: dict[str, dict[str, Any]], reference: str = "ik")
         paper = PAPER.get(name, {})
         step = s.get("step_ms", {}).get("median")
         cpu = s.get("step_cpu_ms", {}).get("median")  # (this process's CPU time: wall minus sharing the cores)
-        rows.append((
-            name, f"{s['energy_J']:.1f}", f"{s['energy_loss_J']:.1f}", f"{s['energy_mech_J']:.1f}",
-            f"{s['energy_J'] - s['energy_potential_change_J']:.1f}", f"{s['energy_no_regen_J']:.1f}",
-            f"{100 * s['energy_J'] / e_ref:.1f} %" if e_ref else "-", paper.get("share", "-"),
-            f"{s['duration_s']:.2f}", paper.get("duration", "-"),
-            f"{s['rmse_m']:.2e}", f"{s['max_error_dense_m']:.2e}", f"{s['solve_time_s']:.1f}",
-            f"{step:.0f}" if step is not None else "-", f"{cpu:.0f}" if cpu is not None else "-",
-            _solver(s),
-        ))
+        rows.append(
+            (
+                name,
+                f"{s['energy_J']:.1f}",
+                f"{s['energy_loss_J']:.1f}",
+                f"{s['energy_mech_J']:.1f}",
+                f"{s['energy_J'] - s['energy_potential_change_J']:.1f}",
+                f"{s['energy_no_regen_J']:.1f}",
+                f"{100 * s['energy_J'] / e_ref:.1f} %" if e_ref else "-",
+                paper.get("share", "-"),
+                f"{s['duration_s']:.2f}",
+                paper.get("duration", "-"),
+                f"{s['rmse_m']:.2e}",
+                f"{s['max_error_dense_m']:.2e}",
+                f"{s['solve_time_s']:.1f}",
+                f"{step:.0f}" if step is not None else "-",
+                f"{cpu:.0f}" if cpu is not None else "-",
+                _solver(s),
+            )
+        )
     return rows
 
 

@@ -4,6 +4,7 @@
 ``POSEOPT_PROGRESS=0`` hides them.  ``POSEOPT_PROGRESS_LINE=k`` puts the bars on the k-th line
 below the cursor (set by ``compare`` for the methods it runs side by side, one line each).
 """
+
 from __future__ import annotations
 
 import os

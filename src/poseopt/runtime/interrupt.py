@@ -3,18 +3,19 @@
 CasADi catches an interrupt inside an IPOPT solve itself (the solve returns with
 ``NonIpopt_Exception_Thrown``, and Python never sees a KeyboardInterrupt), or, when it lands
 while CasADi itself has control, raises it as a RuntimeError naming the KeyboardInterrupt; so a
-loop cannot just catch KeyboardInterrupt.  :func:`trap` installs a SIGINT handler for the duration of a loop that
-records the request; inside :meth:`Trap.abortable` it also raises, which aborts a running solve.
-The loop then checks :attr:`Trap.requested` and stops before applying anything from the aborted
-step.  Outside the main thread (where no handler can be installed) Ctrl-C behaves as usual.
+loop cannot just catch KeyboardInterrupt.  :func:`trap` installs a SIGINT handler for the
+duration of a loop that records the request; inside :meth:`Trap.abortable` it also raises, which
+aborts a running solve.  The loop then checks :attr:`Trap.requested` and stops before applying
+anything from the aborted step.  Outside the main thread (where no handler can be installed)
+Ctrl-C behaves as usual.
 
 :func:`deferred` covers a whole command (``run``, one method of ``compare``): Ctrl-C raises as
 usual (set-up aborts at once), but from the end of a :func:`trap` block -- a loop that has
 computed something -- until the command's block ends, it is only recorded
-(:attr:`Deferral.requested`): what the loop computed is then assembled, evaluated and written
-whole before the command stops (before, a Ctrl-C in that second or so lost a finished run).  A
-loop that starts after such a Ctrl-C starts as interrupted.
+(:attr:`Deferral.requested`), so that what the loop computed is assembled, evaluated and written
+whole before the command stops.  A loop that starts after such a Ctrl-C starts as interrupted.
 """
+
 from __future__ import annotations
 
 import signal

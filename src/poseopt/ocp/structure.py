@@ -3,10 +3,10 @@ g = [g_0; ...; g_{N-1}] with g_k = g_k(z_k; q_k).
 
 Interval k sees z_k = [its start state; the last control before it; its own variables] and its
 parameters q_k; its start state and last control are the previous interval's last state and
-control (for k = 0 the parameters x0 and u_prev, the latter scaled as the controls are).  The interval's gradient, Jacobian and the
-Hessian of its Lagrangian are derived once on its own symbols (a graph 1/N of the horizon's,
-common subexpressions eliminated), evaluated for all N intervals by ``Function.map`` and
-placed in the horizon's matrices (the result expanded into one SX function each):
+control (for k = 0 the parameters x0 and u_prev, the latter scaled as the controls are).  The
+interval's gradient, Jacobian and the Hessian of its Lagrangian are derived once on its own
+symbols (a graph 1/N of the horizon's, common subexpressions eliminated), evaluated for all N
+intervals by ``Function.map`` and placed in the horizon's matrices:
 
 - g's Jacobian: the rows of g_k are interval k's, so every nonzero comes from one interval: its
   nonzeros are a permutation of the mapped ones (entries in parameters dropped);
@@ -16,12 +16,15 @@ placed in the horizon's matrices (the result expanded into one SX function each)
   variables they stand for, so the upper triangle of each interval's Hessian lands in the upper
   triangle of the horizon's.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+
+from poseopt.ocp.compiled import compile_functions
 
 
 @dataclass(frozen=True)
@@ -64,7 +67,7 @@ def structured_derivatives(s: IntervalStructure, compiled: bool = False) -> tupl
     """``grad_f``, ``jac_g``, ``hess_lag`` of the horizon (the signatures nlpsol takes) and ``g``
     ((x, p) -> g) from ``s``; and how they are evaluated: "interpreted" (CasADi's SX interpreter, the mapped intervals
     expanded into one flat algorithm each), or with ``compiled`` the interval's functions as C
-    code (``methods/compiled.py``; "compiled", the horizon an MX graph over them),
+    code (``ocp/compiled.py``; "compiled", the horizon an MX graph over them),
     or "interpreted (...why not compiled)"."""
     big_n, nz = s.z_index.shape
     n_x = s.n_x
@@ -76,8 +79,12 @@ def structured_derivatives(s: IntervalStructure, compiled: bool = False) -> tupl
     local_g = ca.Function("interval_g", [z_sym, q_sym], [g_k], opts)
     local_grad = ca.Function("interval_grad_f", [z_sym, q_sym], [f_k, ca.gradient(f_k, z_sym)], opts)
     local_jac = ca.Function("interval_jac_g", [z_sym, q_sym], [g_k, ca.jacobian(g_k, z_sym)], opts)
-    local_hess = ca.Function("interval_hess_l", [z_sym, q_sym, lam_f, lam_k],
-                             [ca.triu(ca.hessian(lam_f * f_k + ca.dot(lam_k, g_k), z_sym)[0])], opts)
+    local_hess = ca.Function(
+        "interval_hess_l",
+        [z_sym, q_sym, lam_f, lam_k],
+        [ca.triu(ca.hessian(lam_f * f_k + ca.dot(lam_k, g_k), z_sym)[0])],
+        opts,
+    )
     x_end, q_t = s.terminal.sx_in()
     c = ca.cse(s.terminal.call([x_end, q_t])[0])
     end_grad = ca.Function("terminal_grad", [x_end, q_t], [c, ca.gradient(c, x_end)], opts)
@@ -85,10 +92,9 @@ def structured_derivatives(s: IntervalStructure, compiled: bool = False) -> tupl
 
     how = "interpreted"
     if compiled:  # the six as C code; the horizon's functions then an MX graph over them (not expandable)
-        from poseopt.methods.compiled import compile_functions
-
-        built, why = compile_functions([local_g, local_grad, local_jac, local_hess, end_grad, end_hess],
-                                       "poseopt_interval")
+        built, why = compile_functions(
+            [local_g, local_grad, local_jac, local_hess, end_grad, end_hess], "poseopt_interval"
+        )
         if built is None:
             how = f"interpreted ({why})"
         else:

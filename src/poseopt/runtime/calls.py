@@ -6,6 +6,7 @@ times over, and for the real-time iterations' Jacobian and Hessian (10^5 nonzero
 Newton step.  ``Function.buffer()`` evaluates in place
 on memory the caller owns; these wrappers copy the arguments in and the outputs out.
 """
+
 from __future__ import annotations
 
 import casadi as ca

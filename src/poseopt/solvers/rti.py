@@ -76,6 +76,7 @@ in energy at every time up to the end phase, the corner included (one unconverge
 IPOPT's run).  Before these rules the same run spent 125 J more at the corner (the fallback ran
 out of feasible intervals five steps early, unconverged iterates applied).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -86,15 +87,17 @@ import numpy as np
 import qdldl
 import scipy.sparse as sp
 
-from poseopt.methods.calls import BufferedCall
-from poseopt.methods.mppo import HorizonNLP, IpoptSolver, Solution
-from poseopt.methods.structure import coordinates
+from poseopt.ocp.horizon_nlp import HorizonNLP
+from poseopt.ocp.structure import coordinates
+from poseopt.runtime.calls import BufferedCall
+from poseopt.solvers.base import Solution, SolveStatus
+from poseopt.solvers.ipopt import IpoptSolver
 
 RTI_MU = 1e-6  # the barrier parameter of every Newton step (IPOPT's warm_mu_init on warm starts)
 RTI_HORIZON_VIOL = 1e-2  # largest constraint violation left in an applied plan but for its last RTI_TAIL intervals
 RTI_TAIL = 8  # the horizon's last intervals, left out of that check (where one Newton step leaves the most)
 RTI_TAIL_VIOL = 1e-1  # ... held to this looser bound instead, but for the last RTI_FRESH (an infeasible stretch ahead)
-RTI_FRESH = 4  # unchecked: the last two (kept by the shift), the copy it inserted before them, and the copy before (one step old)
+RTI_FRESH = 4  # unchecked: the last two (kept by the shift), the copy inserted before them, and the one before that
 RTI_FALLBACK_VIOL = 1e-4  # largest violation of the intervals a fallback may apply from a Newton-step plan
 PRIMAL_REG = 1e-8  # delta: keeps the Hessian block quasi-definite where W + Sigma is singular
 DUAL_REG = 1e-8  # eps: the equalities' diagonal entry (near-dependent servo constraints at rest)
@@ -154,8 +157,12 @@ class RealTimeIteration:
         n, m = nlp.x.numel(), nlp.g.numel()
         h_rows, h_cols = coordinates(nlp.derivatives["hess_lag"].sparsity_out(0))
         j_rows, j_cols = coordinates(nlp.derivatives["jac_g"].sparsity_out(1))
-        parts = {"hess": (h_rows, h_cols), "diag_x": (np.arange(n), np.arange(n)),
-                 "jac": (j_cols, n + j_rows), "diag_g": (n + np.arange(m), n + np.arange(m))}
+        parts = {
+            "hess": (h_rows, h_cols),
+            "diag_x": (np.arange(n), np.arange(n)),
+            "jac": (j_cols, n + j_rows),
+            "diag_g": (n + np.arange(m), n + np.arange(m)),
+        }
         rows = np.concatenate([r for r, _ in parts.values()])
         cols = np.concatenate([c for _, c in parts.values()])
         pattern = sp.csc_matrix((np.ones(len(rows)), (rows, cols)), shape=(n + m, n + m))
@@ -165,12 +172,20 @@ class RealTimeIteration:
         # each column: the key c * size + r of every nonzero is ascending, so a search finds it
         size = n + m
         keys = np.repeat(np.arange(size, dtype=np.int64), np.diff(pattern.indptr)) * size + pattern.indices
-        return pattern, {name: np.searchsorted(keys, np.asarray(c, np.int64) * size + r)
-                         for name, (r, c) in parts.items()}
+        return pattern, {
+            name: np.searchsorted(keys, np.asarray(c, np.int64) * size + r) for name, (r, c) in parts.items()
+        }
 
     # ------------------------------------------------------------------ a step
-    def solve(self, guess: np.ndarray, p: np.ndarray, lbx: np.ndarray, ubx: np.ndarray,
-              lam_x: np.ndarray | None = None, lam_g: np.ndarray | None = None) -> Solution:
+    def solve(
+        self,
+        guess: np.ndarray,
+        p: np.ndarray,
+        lbx: np.ndarray,
+        ubx: np.ndarray,
+        lam_x: np.ndarray | None = None,
+        lam_g: np.ndarray | None = None,
+    ) -> Solution:
         """Newton steps from a warm start (``lam_x``, ``lam_g`` given); IPOPT for a cold start."""
         if lam_x is None or lam_g is None:
             return self._ipopt(guess, p, lbx, ubx)
@@ -182,12 +197,19 @@ class RealTimeIteration:
         if np.all(np.isfinite(w)) and self._applicable(violation):
             per = self.nlp.constraints_per_interval
             within = violation.reshape(self.nlp.N, per).max(axis=1) <= RTI_FALLBACK_VIOL
-            sol = Solution(x=w, lam_x=z_u - z_l, lam_g=lam, status=RTI_STATUS, success=True,
-                           iterations=iterations, seconds=time.perf_counter() - started,
-                           feasible_intervals=int(np.argmin(within)) if not within.all() else self.nlp.N)
+            sol = Solution(
+                x=w,
+                lam_x=z_u - z_l,
+                lam_g=lam,
+                status=SolveStatus.NEWTON_STEP,
+                detail=RTI_STATUS,
+                iterations=iterations,
+                seconds=time.perf_counter() - started,
+                feasible_intervals=int(np.argmin(within)) if not within.all() else self.nlp.N,
+            )
             # (consecutive Newton-step results are consecutive steps, each of which applied its plan)
             self._history = (self._history if self._newton_last else []) + [(sol, p, lbx, ubx)]
-            self._history = self._history[-(RTI_FRESH + 1):]
+            self._history = self._history[-(RTI_FRESH + 1) :]
             self._newton_last = True
             return sol
         self.fallbacks += 1  # not near enough: IPOPT from the same warm start
@@ -206,6 +228,17 @@ class RealTimeIteration:
             self._history = []
         return sol
 
+    def polish(
+        self, guess: np.ndarray, p: np.ndarray, lbx: np.ndarray, ubx: np.ndarray, lam_x: np.ndarray, lam_g: np.ndarray
+    ) -> Solution:
+        """IPOPT's converged solve from an unconverged point (the Newton steps would stop near it)."""
+        return self.ipopt.solve(guess, p, lbx, ubx, lam_x, lam_g)
+
+    def counters(self) -> dict[str, int]:
+        """For the summary: warm steps solved by IPOPT because the Newton steps fell short, warm
+        steps of the end phase (IPOPT's), and plans firmed up before a fallback."""
+        return {"rti_fallbacks": self.fallbacks, "rti_end_phase_steps": self.end_phase, "rti_firmed_plans": self.firmed}
+
     def firm_up(self, plan: Solution, converge: bool = False) -> Solution | None:
         """The last Newton-step plan, which the loop is about to fall back on, replaced by one
         IPOPT converged: a plan feasible to (nearly) the horizon's end instead of only its leading
@@ -219,8 +252,12 @@ class RealTimeIteration:
         to decide something, see ``receding``), or IPOPT converges on none of them.  Measured on
         the 3-joint reference's corner P2 (64 steps without a feasible plan, docs/performance.md)."""
         history = self._history
-        if not history or history[-1][0] is not plan or plan.feasible_intervals is None \
-                or (plan.feasible_intervals >= self.nlp.N and not converge):
+        if (
+            not history
+            or history[-1][0] is not plan
+            or plan.feasible_intervals is None
+            or (plan.feasible_intervals >= self.nlp.N and not converge)
+        ):
             return None
         per, nlp = self.nlp.per_interval, self.nlp
         for back in range(len(history)):
@@ -236,12 +273,14 @@ class RealTimeIteration:
             for _ in range(back):  # (the last ``back`` intervals then made up: not feasible)
                 x, lam_x = nlp.shift(x, keep=0, path_state=True), nlp.shift(lam_x, keep=0)
                 lam_g = nlp.shift(lam_g, per=nlp.constraints_per_interval, keep=0)
-            return dataclasses.replace(sol, x=x, lam_x=lam_x, lam_g=lam_g,
-                                       feasible_intervals=nlp.N - back if back else None)
+            return dataclasses.replace(
+                sol, x=x, lam_x=lam_x, lam_g=lam_g, feasible_intervals=nlp.N - back if back else None
+            )
         return None
 
-    def kkt(self, hess: np.ndarray, jac: np.ndarray, sigma: np.ndarray, diag_g: np.ndarray,
-            data: np.ndarray | None = None) -> sp.csc_matrix:
+    def kkt(
+        self, hess: np.ndarray, jac: np.ndarray, sigma: np.ndarray, diag_g: np.ndarray, data: np.ndarray | None = None
+    ) -> sp.csc_matrix:
         """The upper triangle of [[W + diag(sigma), J'], [J, -diag(diag_g)]] in the fixed pattern,
         from the nonzeros of W's upper triangle and of J (as the NLP's derivative functions give them)."""
         data = np.empty(self._pattern.nnz) if data is None else data
@@ -266,8 +305,10 @@ class RealTimeIteration:
         if RTI_REFINE:
             exact = self.kkt(hess, jac, sigma - PRIMAL_REG, np.where(self.equality, 0.0, diag_g))
             diagonal = exact.diagonal()
+
             def residual(x: np.ndarray) -> np.ndarray:  # (the upper triangle stored: K x = U x + U' x - diag(U) x)
                 return rhs - (exact @ x + exact.T @ x - diagonal * x)
+
             r = residual(step)
             target = REFINED * np.abs(rhs).max()
             for _ in range(RTI_REFINE):
@@ -304,8 +345,11 @@ class RealTimeIteration:
         per = self.nlp.constraints_per_interval
         applied, planned = violation[:per], violation[: max(per, len(violation) - RTI_TAIL * per)]
         tail = violation[: max(per, len(violation) - RTI_FRESH * per)]
-        return bool(applied.max() <= self.nlp.settings.constr_viol_tol and planned.max() <= RTI_HORIZON_VIOL
-                    and tail.max() <= RTI_TAIL_VIOL)
+        return bool(
+            applied.max() <= self.nlp.settings.constr_viol_tol
+            and planned.max() <= RTI_HORIZON_VIOL
+            and tail.max() <= RTI_TAIL_VIOL
+        )
 
     def _applicable(self, violation: np.ndarray) -> bool:
         """Near enough (:meth:`_near`) and, with ``rti_dual_tol``, stationary enough: the last
@@ -342,7 +386,7 @@ class RealTimeIteration:
         self.dual = np.inf
         dual_tol = self.nlp.settings.rti_dual_tol
         head = max(self.nlp.per_interval, n - RTI_DUAL_TAIL * self.nlp.per_interval)
-        for iterations in range(1, (max_iter or self.max_iter) + 1):
+        for iterations in range(1, (max_iter or self.max_iter) + 1):  # noqa: B007 (returned)
             grad_l, g, jac, hess = self._terms(w, p, lam)
             # the one-sided rows' slacks and their multipliers (sMPPO), from g at this iterate
             slack = np.where(low, np.maximum(g, lbg + 1e-9), g)

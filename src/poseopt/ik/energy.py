@@ -1,148 +1,21 @@
-"""Inverse-kinematics methods on a sampled time grid (paper Sect. 4).
+"""Method B, energy IK (paper eq. 4.6-4.15): the pseudo-inverse IK weighted by the mass matrix,
+plus a nullspace motion that lowers the gravitational load w(q) = g'g (see :func:`energy_ik`)."""
 
-Method A (:func:`pseudo_inverse_ik`): at every sample t_i the update of eq. (4.4) with W = I,
-
-    q_{k+1} = q_k + alpha_0 J^+(q_k) e_k,   e_k = p_i - h(q_k)   (eq. 4.3-4.5),
-
-iterated until |e_k| < tol, warm-started from the previous sample's pose.  Joint velocities
-and accelerations come from finite differences of q(t_i) and the torques from the inverse
-dynamics, as the paper does (Sect. 5).
-"""
 from __future__ import annotations
 
 import time
 from collections import Counter
 
-import casadi as ca
 import numpy as np
 
-from poseopt.interrupt import trap
-from poseopt.methods.calls import DenseCall
-from poseopt.model import Robot
-from poseopt.path import RampedFeed, ReferencePath
-from poseopt.progress import progress
-from poseopt.scenario import EnergyIKSettings, IKSettings
-from poseopt.trajectory import Trajectory, run_status
-
-
-def time_grid(duration: float, dt: float) -> np.ndarray:
-    """Equal steps of at most ``dt`` from 0 to ``duration``, both included."""
-    n = max(1, int(np.ceil(duration / dt - 1e-9)))
-    return np.linspace(0.0, duration, n + 1)
-
-
-def differentiate(q: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """qd and qdd of uniformly sampled q by second-order finite differences.
-
-    Central differences inside, one-sided second-order formulas at the two ends.
-    """
-    dt = float(t[1] - t[0])
-    qd = np.gradient(q, dt, axis=0, edge_order=2)
-    qdd = np.empty_like(q)
-    qdd[1:-1] = (q[2:] - 2 * q[1:-1] + q[:-2]) / dt**2
-    if len(q) >= 4:
-        qdd[0] = (2 * q[0] - 5 * q[1] + 4 * q[2] - q[3]) / dt**2
-        qdd[-1] = (2 * q[-1] - 5 * q[-2] + 4 * q[-3] - q[-4]) / dt**2
-    else:
-        qdd[0], qdd[-1] = qdd[1], qdd[-2]
-    return qd, qdd
-
-
-BARRIER_HEIGHT = 10.0  # barrier value at a joint limit, in units of the start pose's load w(q0)
-
-
-class IKTerms:
-    """The per-sample model terms both IK methods need, in one CasADi call each (on NumPy arrays:
-    :class:`~poseopt.methods.calls.DenseCall`; each returns dense arrays of the outputs' shapes)."""
-
-    def __init__(self, robot: Robot, range_margin: float = 0.0) -> None:
-        q, p = ca.SX.sym("q", robot.n), ca.SX.sym("p", 2)
-        g = robot.gravity(q)
-        w = ca.dot(g, g)  # gravitational load, eq. (4.13)
-        self.tracking = DenseCall(ca.Function("e_J_M", [q, p], [p - robot.forward_kinematics(q), robot.jacobian(q),
-                                                                 robot.mass_matrix(q)]))
-        self.load = DenseCall(ca.Function("w", [q], [w, ca.gradient(w, q), ca.hessian(w, q)[0]]))
-        # Joint-range barrier: zero inside, a cubic rising to BARRIER_HEIGHT across the outer
-        # `range_margin` share of each range, so the nullspace descent pushes joints back from
-        # their limits (w/w(q0) is of order 1, so the wall is ten times the whole load).
-        zone = max(range_margin, 1e-9) * (robot.upper - robot.lower)
-        depth = ca.fmax(0, ca.DM(robot.lower + zone) - q) + ca.fmax(0, q - ca.DM(robot.upper - zone))
-        b = BARRIER_HEIGHT * ca.sum1((depth / ca.DM(zone)) ** 3)
-        self.barrier = DenseCall(ca.Function("b", [q], [b, ca.gradient(b, q), ca.hessian(b, q)[0]]))
-
-
-def weighted_pseudo_inverse(jac: np.ndarray, w_inv: np.ndarray) -> np.ndarray:
-    """J_W^+ = W^-1 J' (J W^-1 J')^-1, eq. (4.3); pass W^-1 (I for A, M^-1 for B)."""
-    wj = w_inv @ jac.T
-    return wj @ np.linalg.inv(jac @ wj)
-
-
-def converge_pose(terms: IKTerms, q: np.ndarray, target: np.ndarray, alpha: float, tol: float, max_iter: int,
-              mass_weighted: bool) -> tuple[np.ndarray, int, bool]:
-    """Iterate q += alpha J_W^+ e until |e| < tol (eq. 4.4 with W = I, or the first term of 4.15)."""
-    for k in range(max_iter + 1):
-        e, jac, mass = terms.tracking(q, target)
-        e = e.ravel()
-        if np.linalg.norm(e) < tol:
-            return q, k, True
-        if k == max_iter:
-            return q, k, False
-        w_inv = np.linalg.inv(mass) if mass_weighted else np.eye(len(q))
-        q = q + alpha * weighted_pseudo_inverse(jac, w_inv) @ e
-    return q, max_iter, False  # pragma: no cover
-
-
-MIN_SAMPLES = 4  # an interrupted run keeps its samples only from this many on (second-order differences)
-
-
-def _sampled_trajectory(robot: Robot, method: str, t: np.ndarray, s: np.ndarray, sd: np.ndarray, q: np.ndarray,
-                        started: float, status: Counter, iterations: np.ndarray, done: int,
-                        **extra: object) -> Trajectory:
-    """Finite differences and inverse dynamics (as the paper evaluates B, Sect. 5), and the IK record.
-
-    ``done`` samples were computed: fewer than ``len(t)`` when Ctrl-C stopped the loop, and the
-    trajectory then covers those (status "interrupted"); with fewer than MIN_SAMPLES nothing is kept.
-    """
-    interrupted = done < len(t)
-    if interrupted and done < MIN_SAMPLES:
-        raise KeyboardInterrupt
-    t, s, sd, q, iterations = t[:done], s[:done], sd[:done], q[:done], iterations[:done]
-    qd, qdd = differentiate(q, t)
-    tau = robot.inverse_dynamics(q, qd, qdd)
-    info = {
-        "status": run_status(interrupted, any(k != "converged" for k in status)),
-        "solve_time_s": time.perf_counter() - started,
-        "solver_status": dict(status),
-        "ik_iterations": {"median": float(np.median(iterations)), "max": int(iterations.max())},
-        "dt_s": float(t[1] - t[0]),
-        **extra,
-    }
-    return Trajectory(method, robot.names, t, s, sd, q, qd, qdd, tau, info=info)
-
-
-def pseudo_inverse_ik(robot: Robot, path: ReferencePath, timing: RampedFeed, q0: np.ndarray,
-                      settings: IKSettings, method: str = "ik") -> Trajectory:
-    """Method A: iterative pseudo-inverse IK with W = I (eq. 4.4) along the timing law."""
-    started = time.perf_counter()
-    t = time_grid(timing.duration, settings.dt)
-    s, sd, _ = timing.evaluate(t)
-    targets = path.position(s)
-    terms = IKTerms(robot)
-    q = np.empty((len(t), robot.n))
-    qk = np.asarray(q0, float).copy()
-    status: Counter[str] = Counter()
-    iterations = np.zeros(len(t), int)
-    done = 0
-    with trap() as ctrl_c:
-        for i in progress(range(len(t)), desc=f"{method}: samples", unit="sample"):
-            if ctrl_c.requested:
-                break
-            qk, iterations[i], ok = converge_pose(terms, qk, targets[i], settings.alpha, settings.tol,
-                                                  settings.max_iter, False)
-            status["converged" if ok else "max_iter"] += 1
-            q[i] = qk
-            done = i + 1
-    return _sampled_trajectory(robot, method, t, s, sd, q, started, status, iterations, done)
+from poseopt.config.settings import EnergyIKSettings
+from poseopt.ik.common import IKTerms, converge_pose, sampled_trajectory, time_grid, weighted_pseudo_inverse
+from poseopt.model.robot import Robot
+from poseopt.path.spline import ReferencePath
+from poseopt.path.timing import TimingLaw
+from poseopt.runtime.interrupt import trap
+from poseopt.runtime.progress import progress
+from poseopt.trajectory import Trajectory
 
 
 def nullspace_descent(jac: np.ndarray, mass: np.ndarray, grad_w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -193,8 +66,15 @@ def _stopping_speed(distance: np.ndarray, accel: np.ndarray, dt: float) -> np.nd
     return step * (np.sqrt(0.25 + 2.0 * np.maximum(distance, 0.0) / (step * dt)) - 0.5)
 
 
-def _within_bounds(v_null: np.ndarray, v_primary: np.ndarray, jac: np.ndarray, q: np.ndarray, robot: Robot,
-                   accel: np.ndarray, dt: float) -> np.ndarray:
+def _within_bounds(
+    v_null: np.ndarray,
+    v_primary: np.ndarray,
+    jac: np.ndarray,
+    q: np.ndarray,
+    robot: Robot,
+    accel: np.ndarray,
+    dt: float,
+) -> np.ndarray:
     """The nullspace velocity nearest to ``v_null`` that keeps the total joint velocity in bounds.
 
     Bounds per joint: |qd_j| <= max speed, and qd_j towards a limit at distance d no faster than
@@ -209,7 +89,7 @@ def _within_bounds(v_null: np.ndarray, v_primary: np.ndarray, jac: np.ndarray, q
     total = v_primary + v_null
     if np.all(total <= upper) and np.all(total >= lower):
         return v_null
-    basis = np.linalg.svd(jac)[2][jac.shape[0]:].T  # orthonormal basis of null(J), (n, r)
+    basis = np.linalg.svd(jac)[2][jac.shape[0] :].T  # orthonormal basis of null(J), (n, r)
     rows = np.vstack([basis, -basis])  # rows a_k of a_k' c <= b_k
     bound = np.concatenate([upper - v_primary, v_primary - lower])
     c = basis.T @ v_null
@@ -226,8 +106,14 @@ def _within_bounds(v_null: np.ndarray, v_primary: np.ndarray, jac: np.ndarray, q
     return basis @ c
 
 
-def energy_ik(robot: Robot, path: ReferencePath, timing: RampedFeed, q0: np.ndarray,
-              settings: EnergyIKSettings, method: str = "energy-ik") -> Trajectory:
+def energy_ik(
+    robot: Robot,
+    path: ReferencePath,
+    timing: TimingLaw,
+    q0: np.ndarray,
+    settings: EnergyIKSettings,
+    method: str = "energy-ik",
+) -> Trajectory:
     """Method B: energy IK, eq. (4.15), as a rate- and range-limited descent of w = g'g.
 
     At each sample, before the primary task is converged with J_M^+ (W = M, eq. 4.14-4.15):
@@ -285,10 +171,17 @@ def energy_ik(robot: Robot, path: ReferencePath, timing: RampedFeed, q0: np.ndar
             v_primary = jac_m @ e.ravel() / dt
             v_null = _within_bounds(v_null, v_primary, jac, qk, robot, accel_cap, dt)
             qk = qk + v_null * dt
-            qk, iterations[i], ok = converge_pose(terms, qk, targets[i], settings.alpha, settings.tol, settings.max_iter, True)
+            qk, iterations[i], ok = converge_pose(
+                terms, qk, targets[i], settings.alpha, settings.tol, settings.max_iter, True
+            )
             status["converged" if ok else "max_iter"] += 1
             q[i] = qk
             done = i + 1
-    gains = {"alpha": settings.alpha, "k0": settings.k0, "speed_fraction": settings.speed_fraction,
-             "accel_time": settings.accel_time, "range_margin": settings.range_margin}
-    return _sampled_trajectory(robot, method, t, s, sd, q, started, status, iterations, done, gains=gains)
+    gains = {
+        "alpha": settings.alpha,
+        "k0": settings.k0,
+        "speed_fraction": settings.speed_fraction,
+        "accel_time": settings.accel_time,
+        "range_margin": settings.range_margin,
+    }
+    return sampled_trajectory(robot, method, t, s, sd, q, started, status, iterations, done, gains=gains)

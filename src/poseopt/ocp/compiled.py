@@ -8,7 +8,7 @@ functions loads it without compiling.  The compiled functions give the same valu
 interpreter to the last bit (the same operations in the same order; no ``-ffast-math``, no
 ``-march``: no fused multiply-adds either).
 
-Only small functions are compiled: one interval's derivatives (``methods/structure.py``), a few
+Only small functions are compiled: one interval's derivatives (``ocp/structure.py``), a few
 hundred kB of C each, about a second of ``-O1`` each.  (The whole expanded horizon is ~65 times
 that: issue 6's first trial, JIT of the expanded NLP, made a 50 MB C file gcc did not finish in
 4 minutes, docs/performance.md.)
@@ -17,6 +17,7 @@ Compiling is an optimisation, never a requirement: without a compiler, or if it 
 caller gets None and the reason, and the NLP is evaluated by CasADi's interpreter (slower, the
 same values); the run's summary says which (``derivatives``).
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -67,8 +68,12 @@ def compile_functions(functions: list[ca.Function], name: str) -> tuple[list[ca.
             with tempfile.TemporaryDirectory(dir=folder) as work:
                 c_file, built = Path(work) / f"{name}.c", Path(work) / library.name
                 c_file.write_text(source)
-                done = subprocess.run([cc, *FLAGS, str(c_file), "-o", str(built), "-lm"],
-                                      capture_output=True, text=True, timeout=COMPILE_TIMEOUT)
+                done = subprocess.run(
+                    [cc, *FLAGS, str(c_file), "-o", str(built), "-lm"],
+                    capture_output=True,
+                    text=True,
+                    timeout=COMPILE_TIMEOUT,
+                )
                 if done.returncode != 0 or not built.exists():
                     first = (done.stderr.strip().splitlines() or [f"exit code {done.returncode}"])[0]
                     return None, f"{cc} failed: {first}"

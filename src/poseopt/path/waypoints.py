@@ -1,4 +1,5 @@
 """Waypoint CSV files: header ``x,y``, one waypoint a row, metres."""
+
 from __future__ import annotations
 
 import csv
@@ -8,7 +9,6 @@ from pathlib import Path
 import numpy as np
 
 from poseopt.errors import ScenarioError
-
 
 MAX_COORDINATE = 1e4  # [m] largest |x|, |y| of a waypoint
 
@@ -42,9 +42,12 @@ def read_waypoints(path: Path) -> np.ndarray:
             raise ScenarioError(name, f"line {line}", f"non-numeric cell in {','.join(row)!r}") from None
         if not (math.isfinite(x) and math.isfinite(y)):
             raise ScenarioError(name, f"line {line}", "coordinates must be finite numbers (metres)")
-        if max(abs(x), abs(y)) > MAX_COORDINATE:  # (a robot cell is metres; beyond this the path's arithmetic overflows)
-            raise ScenarioError(name, f"line {line}", f"coordinates must be within +-{MAX_COORDINATE:g} m, "
-                                                      f"got ({x:g}, {y:g})")
+        if (
+            max(abs(x), abs(y)) > MAX_COORDINATE
+        ):  # (a robot cell is metres; beyond this the path's arithmetic overflows)
+            raise ScenarioError(
+                name, f"line {line}", f"coordinates must be within +-{MAX_COORDINATE:g} m, got ({x:g}, {y:g})"
+            )
         if points and (x, y) == points[-1]:
             raise ScenarioError(name, f"line {line}", f"waypoint ({x}, {y}) repeats the one before it")
         points.append((x, y))

@@ -11,6 +11,7 @@ collocation point).  From the basis:
 
 Torques collocated at tau_1..tau_d are the Lagrange polynomial of degree d - 1 through them.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass

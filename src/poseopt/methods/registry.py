@@ -1,0 +1,72 @@
+"""The methods of the paper by their CLI names, each turning a scenario into a
+:class:`~poseopt.trajectory.Trajectory`.
+
+Each entry says which robot the method uses ("reduced": without the additional kinematics;
+"full": all joints), whether it follows the scenario's timing law or optimises its own, and how
+to run it.  A new method is one :class:`MethodSpec` entry.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from poseopt.config.scenario import Scenario
+from poseopt.ik.energy import energy_ik
+from poseopt.ik.pseudo_inverse import pseudo_inverse_ik
+from poseopt.methods.mppo import mppo
+from poseopt.methods.offline import mppo_offline
+from poseopt.methods.smppo import smppo
+from poseopt.model.robot import Robot
+from poseopt.trajectory import Trajectory
+
+Solve = Callable[[Scenario, Robot, np.ndarray], Trajectory]  # (scenario, robot, start pose) -> trajectory
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    name: str  # the CLI name
+    label: str  # the paper's letter and name
+    robot: str  # "reduced" | "full"
+    solve: Solve
+    solve_offline: Solve | None = None  # --horizon full
+    timing: str = "reference"  # "reference": follows the scenario's timing law; "optimised": its own
+    receding: bool = False  # a receding-horizon run (minutes on the reference, where the others take seconds)
+
+
+def _c(method: str, offline: bool = False) -> Solve:
+    run = mppo_offline if offline else mppo
+    return lambda sc, robot, q0: run(robot, sc.drives_for(robot), sc.path, sc.timing, q0, sc.mppo, method=method)
+
+
+METHODS: dict[str, MethodSpec] = {
+    "ik": MethodSpec(
+        "ik",
+        "A: IK",
+        "reduced",
+        lambda sc, robot, q0: pseudo_inverse_ik(robot, sc.path, sc.timing, q0, sc.ik, method="ik"),
+    ),
+    "energy-ik": MethodSpec(
+        "energy-ik",
+        "B: Energy IK",
+        "reduced",
+        lambda sc, robot, q0: energy_ik(robot, sc.path, sc.timing, q0, sc.energy_ik, method="energy-ik"),
+    ),
+    "mppo": MethodSpec("mppo", "C: MPPO", "full", _c("mppo"), _c("mppo", offline=True), receding=True),
+    # The same MPPO without the hexapod: separates what the horizon saves from what the hexapod saves.
+    "mppo-3joint": MethodSpec(
+        "mppo-3joint", "C: MPPO, 3 joints", "reduced", _c("mppo-3joint"), _c("mppo-3joint", offline=True), receding=True
+    ),
+    "smppo": MethodSpec(
+        "smppo",
+        "D: sMPPO",
+        "full",
+        lambda sc, robot, q0: smppo(robot, sc.drives_for(robot), sc.path, q0, sc.smppo, method="smppo"),
+        timing="optimised",
+        receding=True,
+    ),
+}
+
+__all__ = ["METHODS", "MethodSpec"]

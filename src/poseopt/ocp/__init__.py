@@ -1,0 +1,1 @@
+"""The optimal control problem of one horizon: collocation, transcription, derivatives."""

@@ -1,0 +1,1 @@
+"""Solvers of the horizon NLP behind one protocol (``base.py``): IPOPT and real-time iterations."""
