@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import SHORT_PATH
 
 from poseopt.cli import main
 from poseopt.ocp.collocation import Collocation
@@ -68,6 +69,45 @@ def test_run_writes_the_contract(short_scenario, tmp_path, capsys):
     _check_figures(out)
     assert summary["method"] == "ik" and summary["scenario"] == "short"
     assert summary["duration_s"] == 4.0 and summary["rmse_m"] < 1e-6
+
+
+def test_the_folders_scenario_toml_reproduces_the_result(short_scenario, tmp_path):
+    """scenario.toml: the merged scenario, every field (defaults included), beside a copy of the
+    waypoint file it names; run from the folder, it gives the same trajectory to the last digit."""
+    import tomllib
+
+    first, again = tmp_path / "first", tmp_path / "again"
+    assert main(["run", str(short_scenario), "--method", "mppo", "--out", str(first)]) == 0
+    data = tomllib.loads((first / "scenario.toml").read_text())
+    assert data["path"] == {"waypoints": "short.csv"} and (first / "short.csv").read_text() == SHORT_PATH
+    assert data["methods"]["mppo"]["objective"] == "spent" and "end_phase_margin" in data["methods"]["mppo"]
+    assert data["timing"] == {"law": "ramped", "duration": 4.0, "ramp": 0.5}
+    assert main(["run", str(first / "scenario.toml"), "--method", "mppo", "--out", str(again)]) == 0
+    assert (again / "trajectory.csv").read_bytes() == (first / "trajectory.csv").read_bytes()
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o027])
+def test_result_files_are_written_with_the_users_umask(short_scenario, tmp_path, umask):
+    """Every file a run writes (results, figures, the report) has mode 0666 less the umask, as the
+    user's other files do: a report copied to a shared folder stays readable."""
+    import os
+
+    from poseopt import api, load_scenario
+    from poseopt.report.html import write_html_report
+
+    previous = os.umask(umask)
+    try:
+        out = tmp_path / "ik"
+        assert main(["run", str(short_scenario), "--method", "ik", "--out", str(out)]) == 0
+        result = api.run(load_scenario(short_scenario), "ik")
+        write_html_report([result], {"ik": result.summary()}, out)
+    finally:
+        os.umask(previous)
+    files = [f for f in out.iterdir() if f.is_file()]
+    assert {"trajectory.csv", "summary.json", "scenario.toml", "report.html", "fig3_poses.png"} <= {
+        f.name for f in files
+    }
+    assert {f.name: f.stat().st_mode & 0o777 for f in files} == {f.name: 0o666 & ~umask for f in files}
 
 
 def test_without_a_c_compiler_mppo_runs_interpreted_and_says_so(short_scenario, tmp_path, monkeypatch, capsys):

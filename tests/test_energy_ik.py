@@ -10,6 +10,7 @@ import pytest
 from conftest import random_q
 
 import poseopt
+from poseopt.feasibility import start_pose
 from poseopt.ik.common import weighted_pseudo_inverse
 from poseopt.ik.energy import nullspace_descent
 
@@ -170,11 +171,30 @@ def test_range_margin_holds_joints_off_their_limits(short_scenario):
 
 
 def test_accel_time_caps_the_nullspace_acceleration(short_scenario):
-    """Before the path's corner (t < 1 s) the cart moves in the nullspace only: its acceleration
-    stays within speed_fraction * max_speed / accel_time."""
+    """Before the path's corner (t < 1 s) the cart moves in the nullspace only.  Once the timing
+    law's ramp is done (the nullspace motion is scaled by its envelope up to then), the cart's
+    acceleration stays within speed_fraction * max_speed / accel_time; and the shorter accel_time
+    has the nullspace speed up sooner."""
+    speed_at_ramp_end = {}
     for accel_time in (0.1, 1.0):
         r = _short_b(short_scenario, accel_time=accel_time)
-        tr = r.trajectory
+        tr, ramp = r.trajectory, r.scenario.timing.ramp
         cap = r.scenario.energy_ik.speed_fraction * r.robot.max_speed[0] / accel_time
-        peak = np.abs(tr.qdd[tr.t < 1.0, 0]).max()
-        assert 0.5 * cap < peak <= 1.02 * cap
+        cruising = (tr.t >= ramp) & (tr.t < 1.0)
+        assert np.abs(tr.qdd[cruising, 0]).max() <= 1.02 * cap
+        speed_at_ramp_end[accel_time] = abs(np.interp(ramp, tr.t, tr.qd[:, 0]))
+    assert speed_at_ramp_end[0.1] > 1.5 * speed_at_ramp_end[1.0]
+
+
+def test_the_nullspace_motion_starts_and_ends_at_rest(short_scenario):
+    """B starts in the start pose at rest and ends at rest, as the timing law does: the nullspace
+    motion is scaled by the law's envelope (0 at both ends).  At the ends every joint moves no
+    faster than A's, whose motion is the path's alone (the finite differences' floor)."""
+    b = _short_b(short_scenario)
+    sc = b.scenario
+    a = poseopt.run(dataclasses.replace(sc, ik=dataclasses.replace(sc.ik, dt=0.005)), "ik")
+    q0 = start_pose(sc, b.robot)
+    assert np.array_equal(b.trajectory.q[0], q0)
+    floor = max(np.abs(a.trajectory.qd[[0, -1]]).max(), 1e-6)
+    assert np.abs(b.trajectory.qd[[0, -1]]).max() <= 2 * floor
+    assert np.abs(b.trajectory.qd).max() > 100 * floor  # (and it does move in between)

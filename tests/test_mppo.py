@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import casadi as ca
 import numpy as np
@@ -13,7 +14,7 @@ import poseopt
 from poseopt.feasibility import start_pose
 from poseopt.mpc.fixed_timing import FixedTiming
 from poseopt.mpc.guesses import holding_torques
-from poseopt.mpc.loop import run_receding
+from poseopt.mpc.loop import choose_end_phase_plan, run_receding
 from poseopt.ocp import compiled as compiled_module
 from poseopt.ocp.collocation import Collocation
 from poseopt.ocp.horizon_nlp import COST_SCALE
@@ -429,25 +430,30 @@ def test_rest_at_the_end_is_required_later_where_it_is_infeasible(short):
     assert task.relax(0.0) is False  # rest beyond that horizon: nothing to relax
 
 
-def test_offline_optimum_is_no_worse_than_the_receding_horizon(short, capsys, tmp_path):
-    """--horizon full: the whole task as one NLP from the MPC solution; same constraints, so its
-    energy cannot be higher than the receding horizon's (up to the tiny smoothing term)."""
+def test_offline_optimum_from_several_starts_is_no_worse_than_the_receding_horizon(short, capsys, tmp_path):
+    """--horizon full: the whole task as one NLP from each start (the receding plan, IK, the start
+    pose held); the best converged one is the result.  Same constraints as the receding horizon,
+    whose plan is one of the starts, so the best spends no more than the receding run (up to the
+    tiny smoothing term), in the objective's own measure E - dV; every start is reported."""
     from poseopt.cli import main
 
     f = tmp_path / "s.toml"
     f.write_text(f'base = "{short.source}"\n[methods.mppo]\nhorizon = 8\nh = 0.05\ndegree = 3\n')
     assert main(["run", str(f), "--method", "mppo", "--horizon", "full", "--out", str(tmp_path / "full")]) == 0
     out = capsys.readouterr().out
-    assert "whole task as one NLP" in out and ("E_mpc / E_full" in out or "E_mpc - E_full" in out)
-    import json
-
+    assert "receding horizon against the best whole-task solution" in out
     s = json.loads((tmp_path / "full" / "summary.json").read_text())
-    assert s["horizon"] == "full" and s["solver_status"] == {"Solve_Succeeded": 1}
-    assert s["energy_full_J"] <= s["energy_mpc_J"] + 1e-3 and s["E_mpc_minus_E_full_J"] >= -1e-3
-    if s["energy_full_J"] > 0.0:
-        assert s["E_mpc_over_E_full"] >= 1.0 - 1e-6
-    assert s["status"] == "ok" and s["path_end_s"] == pytest.approx(short.timing.duration)  # not "path not done"
+    starts = {row["start"]: row for row in s["offline_starts"]}
+    assert s["horizon"] == "full" and list(starts) == ["receding", "ik", "held"]
+    converged = [k for k, row in starts.items() if row["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")]
+    assert "receding" in converged and s["offline_best_start"] in converged
+    best = starts[s["offline_best_start"]]
+    assert best["cost_J"] == min(starts[k]["cost_J"] for k in converged)
+    assert s["energy_spent_full_J"] == pytest.approx(best["energy_spent_J"])
+    assert s["energy_spent_full_J"] <= s["energy_spent_mpc_J"] + 1e-3 and s["spent_mpc_minus_spent_full_J"] >= -1e-3
     assert s["energy_J"] == pytest.approx(s["energy_full_J"])
+    assert s["energy_J"] - s["energy_potential_change_J"] == pytest.approx(s["energy_spent_full_J"])
+    assert s["status"] == "ok" and s["path_end_s"] == pytest.approx(short.timing.duration)
     assert s["max_error_m"] < 1e-8 and s["at_rest"]
 
 
@@ -495,14 +501,16 @@ def test_extended_shift_puts_the_new_last_interval_on_the_path(short, formulatio
 
 
 def test_after_the_tasks_end_only_the_losses_count(short, rng):
-    """Intervals after the task's end (rest at both their boundaries) count P_loss only:
-    f(after_end = e_k) - f(0) is minus the Radau quadrature of P_mech over interval k.  With P_w
-    there, a plan could still earn by creeping lower between rest boundaries (seen on the
-    reference end: 10 J over a horizon, and steps near the end time failing)."""
+    """With the paper's objective E, intervals after the task's end (rest at both their boundaries)
+    count P_loss only: f(after_end = e_k) - f(0) is minus the Radau quadrature of P_mech over
+    interval k.  With P_w there, a plan could still earn by creeping lower between rest boundaries
+    (seen on the reference end: 10 J over a horizon, and steps near the end time failing).  (With
+    the energy spent, E - dV, the credit of what is stored stays on instead: creeping earns nothing.)"""
     from poseopt.ik.common import IKTerms
     from poseopt.ocp.horizon_nlp import COST_SCALE
 
-    settings = dataclasses.replace(short.mppo, torque_smoothing=0.0, terminal_cost="none")
+    paper = dataclasses.replace(short.mppo, objective="paper")
+    settings = dataclasses.replace(paper, torque_smoothing=0.0, terminal_cost="none")
     nlp = build_horizon_nlp(short.robot, short.drives, settings)
     f = ca.Function("f", [nlp.x, nlp.p], [nlp.f / COST_SCALE])
     x = rng.uniform(-0.5, 0.5, nlp.x.numel())
@@ -523,7 +531,7 @@ def test_after_the_tasks_end_only_the_losses_count(short, rng):
     sc_end = short.timing.duration
     q_end = poseopt.run(short, "ik").trajectory.q[-1]  # rail and arm; the hexapod centred
     x_end = np.concatenate([q_end, np.zeros(short.robot.n - len(q_end) + n)])
-    nlp = build_horizon_nlp(short.robot, short.drives, short.mppo)
+    nlp = build_horizon_nlp(short.robot, short.drives, paper)
     task = FixedTiming(nlp, short.path, short.timing)
     task.rest_from = sc_end + 2 * short.mppo.h
     u = task.rest_control(x_end)
@@ -541,11 +549,11 @@ def test_after_the_tasks_end_only_the_losses_count(short, rng):
     assert abs(drop["losses"]) < 1.0
 
 
-def test_with_the_end_credit_ending_low_earns_nothing(short):
-    """``end_credit = "stored"``: what is stored at the task's end counts as recovered, so the last
-    horizons minimise E - dV.  One horizon from rest at the path's end, the task ending two
-    intervals later: without the credit the plan drops the arm to regenerate before the rest
-    time (E counts it); with it, it does not."""
+def test_with_the_energy_spent_as_objective_ending_low_earns_nothing(short):
+    """``objective = "spent"`` (the default): what is stored at the task's end is not spent, so the
+    last horizons minimise E - dV.  One horizon from rest at the path's end, the task ending two
+    intervals later: with the paper's E the plan drops the arm to regenerate before the rest time
+    (E counts it); with E - dV it does not."""
     from poseopt.ik.common import IKTerms
 
     q_end = poseopt.run(short, "ik").trajectory.q[-1]  # rail and arm; the hexapod centred
@@ -554,18 +562,19 @@ def test_with_the_end_credit_ending_low_earns_nothing(short):
     t_end = short.timing.duration
     V = lambda q: float(short.robot.potential_energy(q))  # noqa: E731
     ends = {}
-    for credit in ("none", "stored"):
-        nlp = build_horizon_nlp(short.robot, short.drives, dataclasses.replace(short.mppo, end_credit=credit))
+    assert short.mppo.objective == "spent"
+    for objective in ("paper", "spent"):
+        nlp = build_horizon_nlp(short.robot, short.drives, dataclasses.replace(short.mppo, objective=objective))
         task = FixedTiming(nlp, short.path, short.timing)
         task.rest_from = t_end + 2 * short.mppo.h
         p, lbx, ubx = task.step(x_end, t_end, task.rest_control(x_end), None)
         credit_on, after = p[2 * n + 2 * nlp.N * nlp.d + 1], p[2 * n + 2 * nlp.N * nlp.d + 2 + n :]
-        assert credit_on == (credit == "stored") and after.any() == (credit == "none")
+        assert credit_on == (objective == "spent") and after.any() == (objective == "paper")
         sol = IpoptSolver(nlp).solve(task.cold_guess(IKTerms(short.robot), x_end, t_end), p, lbx, ubx)
-        assert sol.success, (credit, sol.detail)
-        ends[credit] = V(nlp.unpack(sol.x)[0][1, -1, :n]) - V(x_end[:n])  # dV up to the rest time
-    assert ends["none"] < -50.0  # regenerating: the arm dropped within 0.1 s
-    assert ends["stored"] > -5.0
+        assert sol.success, (objective, sol.detail)
+        ends[objective] = V(nlp.unpack(sol.x)[0][1, -1, :n]) - V(x_end[:n])  # dV up to the rest time
+    assert ends["paper"] < -50.0  # regenerating: the arm dropped within 0.1 s
+    assert ends["spent"] > -5.0
 
 
 def test_insert_shift_keeps_the_horizons_ending_and_lands_nearer_the_next_optimum(short):
@@ -633,12 +642,24 @@ class _Recording(IpoptSolver):
         return sol
 
 
+def test_the_end_phase_keeps_the_cold_plan_only_where_it_is_cheaper_by_more_than_the_margin():
+    """choose_end_phase_plan: two nearly equal local optima are not chosen between by rounding."""
+    margin = 1.0  # [J]
+    assert choose_end_phase_plan(-100.0, -101.5, margin) == "cold"  # cheaper by more than the margin
+    assert choose_end_phase_plan(-100.0, -100.5, margin) == "warm"  # by less: the warm plan stays
+    assert choose_end_phase_plan(-100.0, -100.0 - margin, margin) == "warm"  # (exactly the margin: warm)
+    assert choose_end_phase_plan(None, -50.0, margin) == "cold"  # the warm solve did not converge
+    assert choose_end_phase_plan(-100.0, None, margin) == "warm"  # nor did the cold one
+    assert choose_end_phase_plan(-100.0, -100.5, 0.0) == "cold"  # margin 0: the cheaper
+
+
 @pytest.mark.parametrize("start", ["best", "warm"])
-def test_the_end_phase_starts_from_the_cheaper_of_the_warm_and_a_cold_plan(short, start):
+def test_the_end_phase_starts_from_the_warm_or_a_cold_plan_by_their_costs(short, start):
     """The end phase's first step (the first whose bounds require rest) is solved warm and, with
-    ``end_phase_start = "best"``, from a cold start too; the loop applies the plan of lower cost
-    (the NLP's objective, evaluated here by CasADi from f itself) and records both; with
-    ``"warm"`` no second solve is made."""
+    ``end_phase_start = "best"``, from a cold start too; the record holds both plans' costs (the
+    NLP's objective, evaluated here by CasADi from f itself), the one kept is choose_end_phase_plan's
+    with the settings' margin, and its first interval is the one applied; with ``"warm"`` no cold
+    solve is made for the choice."""
     settings = dataclasses.replace(short.mppo, end_phase_start=start, end_phase="resolve")
     nlp = build_horizon_nlp(short.robot, short.drives, settings)
     solver = _Recording(nlp)
@@ -652,17 +673,18 @@ def test_the_end_phase_starts_from_the_cheaper_of_the_warm_and_a_cold_plan(short
     assert not np.any(before_lbx == before_ubx)  # (the step before: no rest required yet)
     applied = run.states[step][1:]
     cost = ca.Function("f", [nlp.x, nlp.p], [nlp.f])
+    assert warm_sol.success
     if start == "warm":
-        assert record["kept"] == "warm" and len(solver.solves) == len(run.states)  # one solve a step
-        assert np.allclose(applied, nlp.unpack(warm_sol.x)[0][0])
+        assert record == {"t_s": record["t_s"], "kept": "warm"}
+        assert np.array_equal(applied, nlp.unpack(warm_sol.x)[0][0])
         return
     (p_cold, _, _, warm_flag), cold_sol = solver.solves[first + 1]
     assert not warm_flag and np.array_equal(p_cold, p) and cold_sol.success
-    costs = {"warm": float(cost(warm_sol.x, p)), "cold": float(cost(cold_sol.x, p))}
-    kept = min(costs, key=costs.get)
+    costs = {"warm": float(cost(warm_sol.x, p)) / COST_SCALE, "cold": float(cost(cold_sol.x, p)) / COST_SCALE}
+    assert record["warm_cost_J"] == pytest.approx(costs["warm"], rel=1e-12)
+    assert record["cold_cost_J"] == pytest.approx(costs["cold"], rel=1e-12)
+    kept = choose_end_phase_plan(costs["warm"], costs["cold"], settings.end_phase_margin)
     assert record["kept"] == kept
-    assert record["warm_cost_J"] == pytest.approx(costs["warm"] / COST_SCALE)
-    assert record["cold_cost_J"] == pytest.approx(costs["cold"] / COST_SCALE)
     assert np.array_equal(applied, nlp.unpack((warm_sol if kept == "warm" else cold_sol).x)[0][0])
 
 
@@ -672,8 +694,8 @@ def test_end_phase_follow_applies_its_plan_which_every_later_step_would_accept(s
     are that plan's, one after the other, and the run ends at rest.  Each later step's NLP (its
     parameters and bounds, as the task gives them) is met by the rest of the plan followed by rest
     in its end pose, to the solver's tolerance: re-solving adds nothing the task asks for (only
-    intervals after the required rest); and the energy is that of the run that re-solves every
-    step, to 1e-4."""
+    intervals after the required rest); and the energy spent is no more than that of the run that
+    re-solves every step (which weighs the end pose's holding more than the task does)."""
     settings = dataclasses.replace(short.mppo, end_phase="follow")
     nlp = build_horizon_nlp(short.robot, short.drives, settings)
     solver = _Recording(nlp)
@@ -682,9 +704,9 @@ def test_end_phase_follow_applies_its_plan_which_every_later_step_would_accept(s
     task = FixedTiming(nlp, short.path, short.timing)
     run = run_receding(nlp, solver, task, x0)
     step = round(run.stats.end_phase_start["t_s"] / settings.h)
-    end_solves = [sol for (_, lbx, ubx, _), sol in solver.solves if np.any(lbx == ubx)]
-    assert len(end_solves) == 2  # the end phase's first step, warm and cold; then no solve at all
-    plan = end_solves[0 if run.stats.end_phase_start["kept"] == "warm" else 1]
+    end_solves = [(p, sol) for (p, lbx, ubx, _), sol in solver.solves if np.any(lbx == ubx)]
+    assert len({p[: nlp.nx].tobytes() for p, _ in end_solves}) == 1  # all at the end phase's first step
+    plan = end_solves[0 if run.stats.end_phase_start["kept"] == "warm" else 1][1]
     xs, us = nlp.unpack(plan.x)
     followed = len(run.states) - step - 1
     assert run.stats.end_phase_followed == followed > 0
@@ -708,5 +730,10 @@ def test_end_phase_follow_applies_its_plan_which_every_later_step_would_accept(s
         assert np.all(tail >= lbx - 1e-6) and np.all(tail <= ubx + 1e-6)
     resolving = build_horizon_nlp(short.robot, short.drives, dataclasses.replace(settings, end_phase="resolve"))
     resolved = run_receding(resolving, IpoptSolver(resolving), FixedTiming(resolving, short.path, short.timing), x0)
-    energy = sum(run.applied_energy)
-    assert energy == pytest.approx(sum(resolved.applied_energy), rel=1e-4)
+
+    def spent(r):
+        return sum(r.applied_energy) - float(
+            short.robot.potential_energy(r.states[-1][-1, : nlp.n]) - short.robot.potential_energy(q0)
+        )
+
+    assert spent(run) <= spent(resolved) + 1e-3

@@ -244,8 +244,12 @@ def test_compare_again_reuses_finished_results(compared, tmp_path, monkeypatch, 
 
 def test_compare_recomputes_what_is_interrupted_stale_or_asked_for(compared, tmp_path, monkeypatch):
     """Which results count as finished; the recomputation itself is stood in for by the first
-    compare's result (a real recomputation is the determinism test below)."""
+    compare's result (a real recomputation is the determinism test below), and the figures are
+    not drawn (what this test is about is which methods run)."""
+    from poseopt import cli
     from poseopt.report.files import read_result
+
+    monkeypatch.setattr(cli, "write_figures", lambda *args, **kwargs: [])
 
     out = tmp_path / "out"
     shutil.copytree(compared.out, out)

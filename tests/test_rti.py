@@ -215,13 +215,10 @@ def test_the_time_scaled_steps_keep_the_path_parameter_going_forward(short, scal
 
 @pytest.fixture(scope="module")
 def runs(short):
-    """The short path with IPOPT and with real-time iterations, both with ``end_credit = "stored"``
-    (which takes away the end phase's two-way choice between ending high and ending low, where two
-    near-equal plans can end a run in either: docs/method-c.md)."""
-    stored = dataclasses.replace(short.mppo, end_credit="stored")
+    """The short path with IPOPT and with real-time iterations (the default objective, E - dV)."""
     return (
-        poseopt.run(dataclasses.replace(short, mppo=dataclasses.replace(stored, solver="ipopt")), "mppo"),
-        poseopt.run(dataclasses.replace(short, mppo=dataclasses.replace(stored, solver="rti")), "mppo"),
+        poseopt.run(dataclasses.replace(short, mppo=dataclasses.replace(short.mppo, solver="ipopt")), "mppo"),
+        poseopt.run(dataclasses.replace(short, mppo=dataclasses.replace(short.mppo, solver="rti")), "mppo"),
     )
 
 

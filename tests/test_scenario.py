@@ -182,15 +182,30 @@ BAD = {
         None,
         ["methods.smppo.end_phase", "'follow'", "'resolve'"],
     ),
-    "mppo bad end credit": (
-        PAPER + "[methods.mppo]\nend_credit = true\n",
+    "mppo bad objective": (
+        PAPER + "[methods.mppo]\nobjective = true\n",
         None,
-        ["methods.mppo.end_credit", "must be a string"],
+        ["methods.mppo.objective", "must be a string"],
     ),
-    "smppo bad end credit": (
-        PAPER + '[methods.smppo]\nend_credit = "all"\n',
+    "smppo bad objective": (
+        PAPER + '[methods.smppo]\nobjective = "all"\n',
         None,
-        ["methods.smppo.end_credit", "'none', 'stored'"],
+        ["methods.smppo.objective", "'spent', 'paper'"],
+    ),
+    "cyclic not a boolean": (
+        PAPER + '[methods.mppo]\ncyclic = "yes"\n',
+        None,
+        ["methods.mppo.cyclic", "must be true or false"],
+    ),
+    "cyclic on an open path": (
+        PAPER + "[methods.smppo]\ncyclic = true\n",
+        None,
+        ["methods.smppo.cyclic", "closed path", "ends 1.045 m from its start"],
+    ),
+    "end phase margin negative": (
+        PAPER + "[methods.mppo]\nend_phase_margin = -1.0\n",
+        None,
+        ["methods.mppo.end_phase_margin", ">= 0 J"],
     ),
     "mppo bad kkt regularization": (
         PAPER + '[methods.mppo]\nkkt_regularization = "never"\n',

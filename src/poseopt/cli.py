@@ -179,23 +179,38 @@ def _run(args: argparse.Namespace) -> int:
     write_figures([result], folder)
     _warn_limits(args.method, s)
     print(
-        f"{args.method}: energy {s['energy_J']:.1f} J "
-        f"(loss {s['energy_loss_J']:.1f} J, mech {s['energy_mech_J']:.1f} J), "
+        f"{args.method}: energy spent (E - dV) {s['energy_J'] - s['energy_potential_change_J']:.1f} J, "
+        f"E {s['energy_J']:.1f} J (loss {s['energy_loss_J']:.1f} J, mech {s['energy_mech_J']:.1f} J), "
         f"RMSE {s['rmse_m']:.2e} m, max dense error {s['max_error_dense_m']:.2e} m, "
         f"solved in {s['solve_time_s']:.2f} s -> {folder}"
     )
-    if "energy_full_J" in s:
-        ratio = (
-            f"E_mpc / E_full = {s['E_mpc_over_E_full']:.3f}"
-            if s.get("E_mpc_over_E_full") is not None
-            else f"E_mpc - E_full = {s['E_mpc_minus_E_full_J']:.1f} J (E_full <= 0: no ratio)"
-        )
-        print(
-            f"{args.method}: receding horizon {s['energy_mpc_J']:.1f} J, "
-            f"whole task as one NLP {s['energy_full_J']:.1f} J: "
-            f"{ratio}"
-        )
+    if "offline_starts" in s:
+        _print_offline(args.method, s)
     return 0
+
+
+def _print_offline(method: str, s: dict) -> None:
+    """``--horizon full``: each start of the whole-task NLP, the best, and the receding horizon's gap."""
+    for start in s["offline_starts"]:
+        print(
+            f"{method}: whole task as one NLP from the {start['start']} start: {start['status']} in "
+            f"{start['iterations']} iterations, E - dV {start['energy_spent_J']:.1f} J, E {start['energy_J']:.1f} J"
+        )
+
+    def gap(label: str, mpc: str, full: str, minus: str, over: str) -> str:
+        ratio = f"{s[over]:.3f}" if s.get(over) is not None else "- (best <= 0)"
+        return f"{label} {s[mpc]:.1f} against {s[full]:.1f} J (+{s[minus]:.1f} J, ratio {ratio})"
+
+    best = s["offline_best_start"] or "none converged"
+    spent = gap(
+        "E - dV",
+        "energy_spent_mpc_J",
+        "energy_spent_full_J",
+        "spent_mpc_minus_spent_full_J",
+        "spent_mpc_over_spent_full",
+    )
+    energy = gap("E", "energy_mpc_J", "energy_full_J", "E_mpc_minus_E_full_J", "E_mpc_over_E_full")
+    print(f"{method}: receding horizon against the best whole-task solution ({best}): {spent}; {energy}")
 
 
 def _compare(args: argparse.Namespace) -> int:
@@ -254,7 +269,7 @@ def _compare_in_turn(args: argparse.Namespace, scenario, reused: dict) -> tuple[
                 result = api.run(scenario, method)
                 write_result(result, folder)
         if result.summary()["status"] not in UNFINISHED and not (late and late.requested):
-            write_figures([result], folder)
+            write_figures([result], folder, missing_only=method in reused)  # (a reused result's are there)
         if (code := _tabled(method, result, folder, results, summaries)) is not None:
             return results, summaries, code
         if late and late.requested:  # Ctrl-C after its run: tabled, nothing more computed
@@ -277,7 +292,7 @@ def _compare_side_by_side(
         folder = args.out / method
         if method in reused:
             result = reused[method]
-            write_figures([result], folder)
+            write_figures([result], folder, missing_only=True)  # (drawn when it was computed)
         elif codes.get(method) == 0:  # its figures were written by its worker
             result = read_result(folder, scenario, method, finished_only=False)
             if result is None:

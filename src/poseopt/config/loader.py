@@ -10,6 +10,9 @@ from __future__ import annotations
 import dataclasses
 import math
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from poseopt.config.files import BUILTIN, Origin, builtin_label, load_chain
 from poseopt.config.scenario import Scenario
@@ -46,8 +49,8 @@ def _validate(data: dict, origin: Origin, label: str) -> Scenario:
     description = top.string("description", "")
     chain = _chain(top.table("robot"))
     drives = _drives(top.table("drives"), chain)
-    path = _path(top.table("path"))
-    timing = _timing(top.table("timing"), path)
+    path, path_spec = _path(top.table("path"))
+    timing, timing_spec = _timing(top.table("timing"), path)
     start = _start(top.table("start", required=False), chain)
     methods = top.table("methods", required=False)
     duration = {"le": timing.duration}  # a sample time longer than the task samples nothing
@@ -60,9 +63,11 @@ def _validate(data: dict, origin: Origin, label: str) -> Scenario:
     table = methods.table("mppo", required=False)
     mppo = read_settings(MPPOSettings, table, registries=REGISTRIES)
     set_in_mppo = any(table.has(k) for k in SMPPO_OWN_DEFAULTS)
+    _check_cyclic(table, mppo, path)
     table.done()
     table = methods.table("smppo", required=False)
     smppo = _smppo(table, mppo, path.length, timing.duration, set_in_mppo)
+    _check_cyclic(table, smppo, path)  # (where it is [methods.mppo]'s, that table's check has passed)
     table.done()
     methods.done()
     top.done()
@@ -75,6 +80,8 @@ def _validate(data: dict, origin: Origin, label: str) -> Scenario:
         path=path,
         timing=timing,
         start=start,
+        path_spec=path_spec,
+        timing_spec=timing_spec,
         ik=ik,
         energy_ik=energy_ik,
         mppo=mppo,
@@ -85,14 +92,9 @@ def _validate(data: dict, origin: Origin, label: str) -> Scenario:
 
 def _smppo(table: Table, mppo: MPPOSettings, length: float, duration: float, set_in_mppo: bool) -> SMPPOSettings:
     """``[methods.smppo]``: MPPO's settings as ``[methods.mppo]`` gives them (D's own defaults of
-    SMPPO_OWN_DEFAULTS unless that table sets either; its time caps at most D's), plus the time scaling."""
+    SMPPO_OWN_DEFAULTS unless that table sets either), plus the time scaling."""
     own = SMPPOSettings
-    base = dataclasses.replace(
-        mppo,
-        max_step_time=min(mppo.max_step_time, own.max_step_time),
-        cold_max_time=min(mppo.cold_max_time, own.cold_max_time),
-        **({} if set_in_mppo else {k: getattr(own, k) for k in SMPPO_OWN_DEFAULTS}),
-    )
+    base = dataclasses.replace(mppo, **({} if set_in_mppo else {k: getattr(own, k) for k in SMPPO_OWN_DEFAULTS}))
     settings = read_settings(SMPPOSettings, table, base, registries=REGISTRIES)
     if settings.feed_max <= settings.feed_min:
         table.fail("feed_max", f"must be > feed_min = {settings.feed_min:g} m/s, got {settings.feed_max:g}")
@@ -104,6 +106,24 @@ def _smppo(table: Table, mppo: MPPOSettings, length: float, duration: float, set
             "max_duration", f"must be >= the path at the highest feed, {shortest:.3g} s, got {settings.max_duration:g}"
         )
     return settings
+
+
+CLOSED_TOL = 1e-6  # [m] a path whose end is this close to its start is closed
+
+
+def _check_cyclic(table: Table, settings: MPPOSettings, path: ReferencePath) -> None:
+    """``cyclic``: the task ends at rest in its start pose, so the path must end where it starts,
+    and the formulation must come to rest (the paper's does not)."""
+    if not settings.cyclic:
+        return
+    gap = float(np.linalg.norm(path.position(path.length) - path.position(0.0)))
+    if gap > CLOSED_TOL:
+        table.fail(
+            "cyclic",
+            f"needs a closed path (one that ends where it starts), but this one ends {gap:.4g} m from its start",
+        )
+    if settings.formulation == "paper":
+        table.fail("cyclic", 'needs formulation = "collocated": the paper\'s formulation never comes to rest')
 
 
 def _chain(robot: Table) -> ChainSpec:
@@ -190,7 +210,7 @@ def _drives(table: Table, chain: ChainSpec) -> DriveModel:
     return drives
 
 
-def _path(table: Table) -> ReferencePath:
+def _path(table: Table) -> tuple[ReferencePath, dict[str, Any]]:
     """The path of the one source ``[path]`` selects (``path/sources.py``), with its options."""
     chosen = [s for s in PATH_SOURCES.values() if table.has(s.key)]
     if len(chosen) > 1:
@@ -208,10 +228,10 @@ def _path(table: Table) -> ReferencePath:
         table.fail(source.key, f"must name {source.what}, got {value!r}: {what}")
     options = read_settings(source.options, table)
     table.done()
-    return source.build(value, options)
+    return source.build(value, options), {source.key: value, **dataclasses.asdict(options)}
 
 
-def _timing(table: Table, path: ReferencePath) -> TimingLaw:
+def _timing(table: Table, path: ReferencePath) -> tuple[TimingLaw, dict[str, Any]]:
     """The timing law ``[timing] law`` selects (``path/timing.py``, default "ramped"), with its options."""
     law = table.string("law", "ramped", choices=tuple(TIMING_LAWS))
     options = read_settings(TIMING_LAWS[law], table)
@@ -219,7 +239,7 @@ def _timing(table: Table, path: ReferencePath) -> TimingLaw:
     if problem is not None:
         table.fail(*problem)
     table.done()
-    return options.build(path.length)
+    return options.build(path.length), {"law": law, **dataclasses.asdict(options)}
 
 
 def _start(table: Table, chain: ChainSpec) -> dict[str, float]:

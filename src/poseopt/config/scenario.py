@@ -28,6 +28,8 @@ class Scenario:
     path: ReferencePath
     timing: TimingLaw
     start: dict[str, float]  # joints fixed at the start pose
+    path_spec: dict[str, Any]  # the validated [path] table: its source's key and value, and the source's options
+    timing_spec: dict[str, Any]  # the validated [timing] table: the law and its options
     ik: IKSettings
     energy_ik: EnergyIKSettings
     mppo: MPPOSettings

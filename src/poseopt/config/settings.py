@@ -93,10 +93,14 @@ class MPPOSettings:
     terminal_hold_time: float = setting(
         2.0, "s", ge=0.0, doc="longest the terminal pose counts as held; 0: the remaining path time"
     )
-    end_credit: str = setting(
-        "none",
-        choices=("none", "stored"),
-        doc="energy stored at the task's end: not counted (E) or counted as recovered (E - dV)",
+    objective: str = setting(
+        "spent",
+        choices=("spent", "paper"),
+        doc="minimise the energy spent, E - dV (what is stored at the task's end is not spent), "
+        "or the paper's E (ending low earns what it regenerates)",
+    )
+    cyclic: bool = setting(
+        False, doc="the task ends at rest in its start pose (a closed path), a cycle that can repeat"
     )
     torque_smoothing: float = setting(1e-3, "J", ge=0.0, doc="weight of sum ((tau_next - tau) / max_effort)^2")
     derivatives: str = setting(
@@ -119,6 +123,12 @@ class MPPOSettings:
         choices=("best", "warm"),
         doc="the end phase's first step: the better of a warm and a cold solve, or warm only",
     )
+    end_phase_margin: float = setting(
+        1.0,
+        "J",
+        ge=0.0,
+        doc="the end phase's cold plan is kept only where its cost is lower than the warm one's by more than this",
+    )
     end_phase: str = setting(
         "follow", choices=("follow", "resolve"), doc="after that step: follow its plan to the end, or solve every step"
     )
@@ -134,9 +144,13 @@ class MPPOSettings:
         1e-6, gt=0.0, doc="constraint tolerance: servo residual in mm, dynamics per max effort"
     )
     max_iter: int = setting(200, ge=1, le=100_000, doc="IPOPT iterations per warm step")
-    max_step_time: float = setting(30.0, "s", gt=0.0, doc="IPOPT's CPU time per warm step")
+    max_step_time: float = setting(
+        600.0, "s", gt=0.0, doc="IPOPT's CPU time per warm step: a safety net (a step is limited by max_iter)"
+    )
     cold_max_iter: int = setting(3000, ge=1, le=1_000_000, doc="IPOPT iterations for a cold start")
-    cold_max_time: float = setting(300.0, "s", gt=0.0, doc="IPOPT's CPU time for a cold start")
+    cold_max_time: float = setting(
+        1800.0, "s", gt=0.0, doc="IPOPT's CPU time for a cold start: a safety net (limited by cold_max_iter)"
+    )
     warm_mu_strategy: str = setting(
         "monotone", choices=("monotone", "adaptive"), doc="IPOPT's barrier update on warm starts"
     )
@@ -158,8 +172,8 @@ SMPPO_OWN_DEFAULTS = ("rti_max_iter", "rti_dual_tol")
 class SMPPOSettings(MPPOSettings):
     """Method D, sMPPO (eq. 6.1-6.10): MPPO with the timing law s(t) optimised too.
 
-    ``[methods.smppo]`` starts from ``[methods.mppo]``'s values, but for SMPPO_OWN_DEFAULTS and the
-    time caps per step (at most D's), plus the time scaling below.
+    ``[methods.smppo]`` starts from ``[methods.mppo]``'s values, but for SMPPO_OWN_DEFAULTS, plus
+    the time scaling below.
     """
 
     feed_weight: float = setting(400.0, "W s^2/m^2", ge=0.0, doc="lambda of eq. (6.10), on the feed sd^2")
@@ -181,10 +195,6 @@ class SMPPOSettings(MPPOSettings):
     )
     stall_time: float = setting(
         3.0, "s", gt=0.0, doc="a feed below 1 mm/s this long, short of the path's end, stops the run"
-    )
-    max_step_time: float = setting(5.0, "s", gt=0.0, doc="IPOPT's CPU time per warm step (at most [methods.mppo]'s)")
-    cold_max_time: float = setting(
-        30.0, "s", gt=0.0, doc="IPOPT's CPU time for a cold start (at most [methods.mppo]'s)"
     )
     rti_max_iter: int = setting(2, ge=1, le=100, doc="real-time iterations: Newton steps per warm step at most")
     rti_dual_tol: float = setting(

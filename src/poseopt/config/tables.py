@@ -89,6 +89,12 @@ class Table:
             self.fail(key, f"must be one of {', '.join(map(repr, choices))}, got {value!r}")
         return value
 
+    def boolean(self, key: str, default: bool | None = None) -> bool:
+        value = self.get(key, default)
+        if not isinstance(value, bool):
+            self.fail(key, f"must be true or false, got {kind(value)}")
+        return value
+
     def vector(self, key: str, default: tuple | None = None, n: int = 2, unit: str = "m") -> tuple[float, ...]:
         value = self.get(key, default)
         if not isinstance(value, (list, tuple)) or len(value) != n:
@@ -179,6 +185,8 @@ def read_settings(
             values[f.name] = table.number(f.name, default, unit=unit, **limits)
         elif hint is int:
             values[f.name] = table.integer(f.name, default, ge=limits["ge"], le=limits["le"])
+        elif hint is bool:
+            values[f.name] = table.boolean(f.name, default)
         elif hint is str:
             choices = meta.get("choices") or (registries[meta["registry"]] if meta.get("registry") else None)
             values[f.name] = table.string(f.name, default, choices=choices)

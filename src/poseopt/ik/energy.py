@@ -127,7 +127,9 @@ def energy_ik(
        at most that per ``accel_time`` (no jumps in q-dot, so no torque spikes);
     4. the nullspace velocity nearest to that which keeps every joint's total velocity (primary
        task + nullspace) within its max speed and slow enough to stop before its limit at that
-       deceleration (:func:`_within_bounds`).
+       deceleration (:func:`_within_bounds`);
+    5. applied scaled by the timing law's motion envelope (its ramps: 0 at the start and the end,
+       1 at the constant feed), so that B starts and ends at rest as the path does.
 
     The descent is of w(q)/w(q0) + b(q): the load relative to the start pose's, plus a barrier
     that is zero inside the ranges and rises to 10 across their outer ``range_margin`` share, so
@@ -139,6 +141,7 @@ def energy_ik(
     t = time_grid(timing.duration, settings.dt)
     dt = float(t[1] - t[0])
     s, sd, _ = timing.evaluate(t)
+    envelope = timing.motion_envelope(t)  # the nullspace motion starts and ends at rest with the path
     targets = path.position(s)
     terms = IKTerms(robot, settings.range_margin)
     speed_cap = settings.speed_fraction * robot.max_speed  # [m/s] or [rad/s]
@@ -170,7 +173,8 @@ def energy_ik(
             # max speed, and slow enough to brake before each joint limit at the nullspace deceleration.
             v_primary = jac_m @ e.ravel() / dt
             v_null = _within_bounds(v_null, v_primary, jac, qk, robot, accel_cap, dt)
-            qk = qk + v_null * dt
+            v_applied = _within_bounds(envelope[i] * v_null, v_primary, jac, qk, robot, accel_cap, dt)
+            qk = qk + v_applied * dt
             qk, iterations[i], ok = converge_pose(
                 terms, qk, targets[i], settings.alpha, settings.tol, settings.max_iter, True
             )

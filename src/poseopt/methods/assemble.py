@@ -88,7 +88,8 @@ def assemble(
         "energy_paper_fd_J": energy_fd,
         "formulation": nlp.settings.formulation,
         "terminal_cost": nlp.settings.terminal_cost,
-        "end_credit": nlp.settings.end_credit,
+        "objective": nlp.settings.objective,  # "spent" (E - dV) or "paper" (E)
+        "cyclic": nlp.settings.cyclic,
         "torque_smoothing": nlp.settings.torque_smoothing,
         "ipopt": {
             "tol": nlp.settings.tol,

@@ -50,7 +50,8 @@ def mppo(
     """Method C from the pose ``q0`` at rest, along ``timing``; rows at t_0 and every collocation point."""
     started = time.perf_counter()
     nlp = build_horizon_nlp(robot, drives, settings)
-    run = receding(nlp, FixedTiming(nlp, path, timing), np.concatenate([q0, np.zeros(robot.n)]), method)
+    task = FixedTiming(nlp, path, timing, end_pose=q0 if settings.cyclic else None)
+    run = receding(nlp, task, np.concatenate([q0, np.zeros(robot.n)]), method)
     return assemble(nlp, run, timing.s, lambda t: timing.evaluate(t)[1], method, time.perf_counter() - started)
 
 

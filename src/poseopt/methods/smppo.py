@@ -29,7 +29,7 @@ def smppo(
     started = time.perf_counter()
     nlp = build_horizon_nlp(robot, drives, settings, path)
     x0 = np.concatenate([q0, np.zeros(robot.n), [0.0, 0.0]])
-    task = ScaledTiming(nlp, path, settings)
+    task = ScaledTiming(nlp, path, settings, end_pose=q0 if settings.cyclic else None)
     run = receding(nlp, task, x0, method)
     trajectory = assemble(nlp, run, None, None, method, time.perf_counter() - started)
     trajectory.info.update(

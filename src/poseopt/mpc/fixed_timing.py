@@ -19,12 +19,14 @@ class FixedTiming:
     """What the loop needs to know about a task whose timing law is fixed (method C).
 
     Each step's parameters: the references p(s(t)) at the horizon's collocation points, the path
-    time left after the horizon; its bounds: rest from ``rest_after`` past the path's end on.
-    The path is done at T = the timing law's duration.
+    time left after the horizon; its bounds: rest from ``rest_after`` past the path's end on (in
+    ``end_pose`` where one is given: ``cyclic``).  The path is done at T = the timing law's duration.
     """
 
-    def __init__(self, nlp: HorizonNLP, path: ReferencePath, timing: TimingLaw) -> None:
-        self.nlp, self.path, self.timing = nlp, path, timing
+    def __init__(
+        self, nlp: HorizonNLP, path: ReferencePath, timing: TimingLaw, end_pose: np.ndarray | None = None
+    ) -> None:
+        self.nlp, self.path, self.timing, self.end_pose = nlp, path, timing, end_pose
         settings = nlp.settings
         self.max_steps = int(np.ceil(timing.duration / settings.h - 1e-9)) + int(
             np.ceil(settings.settle_limit / settings.h - 1e-9)
@@ -54,8 +56,10 @@ class FixedTiming:
             end - (t0 + nlp.N * nlp.settings.h),
             u_prev,
             after_end=nlp.after_end(t0, self.rest_from),
+            home=self.end_pose,
+            return_time=end - (t0 + nlp.N * nlp.settings.h),  # (the path's time left after the horizon)
         )
-        lbx, ubx = nlp.bounds(t0, self.rest_from)
+        lbx, ubx = nlp.bounds(t0, self.rest_from, self.end_pose)
         return p, lbx, ubx
 
     def cold_guess(self, terms: IKTerms, x: np.ndarray, t0: float) -> np.ndarray:
@@ -69,6 +73,13 @@ class FixedTiming:
 
     def path_done(self, x: np.ndarray, t: float) -> bool:
         return t >= self.timing.duration - 1e-9
+
+    def ends_within(self, t0: float) -> bool:
+        """Rest is required at one of the horizon's interval boundaries (never in the ``paper``
+        formulation, which gets no rest bounds)."""
+        if self.nlp.settings.formulation == "paper":
+            return False
+        return bool(np.any(self.nlp.collocation_times(t0)[:, -1] >= self.rest_from - 1e-12))
 
     def fixes_end(self, x: np.ndarray, plan: np.ndarray) -> bool:
         """Never: the end time is the timing law's (no plan decides it)."""

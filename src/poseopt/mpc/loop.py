@@ -136,7 +136,7 @@ class RecedingHorizon:
             stats.fallback_steps.append(step)
             stats.infeasible_waited += 1
         else:
-            sol, lbx = self._solve(t0, plan, keep, p, lbx, ubx)
+            sol = self._solve(t0, plan, keep, p, lbx, ubx)
             stats.step_seconds.append(time.perf_counter() - started)
             stats.step_cpu_seconds.append(time.process_time() - started_cpu)
             stats.iterations.append(sol.iterations)
@@ -148,7 +148,7 @@ class RecedingHorizon:
                 settings.end_phase == "follow"
                 and sol.success
                 and self.previous.feasible_intervals is None
-                and np.any(lbx == ubx)
+                and self.task.ends_within(t0)
             ):
                 self.following = True  # a converged plan of the end phase: the whole rest of the task
 
@@ -180,9 +180,9 @@ class RecedingHorizon:
 
     def _solve(
         self, t0: float, plan: np.ndarray | None, keep: int, p: np.ndarray, lbx: np.ndarray, ubx: np.ndarray
-    ) -> tuple[Solution, np.ndarray]:
-        """This step's solution (and the lower bounds it was solved with): warm, with a cold retry,
-        with rest relaxed where that helps, and at the end phase's first step the chosen plan."""
+    ) -> Solution:
+        """This step's solution: warm, with a cold retry, with rest relaxed where that helps, and at
+        the end phase's first step (the task's end within the horizon) the chosen plan."""
         solver, stats, previous, x = self.solver, self.result.stats, self.previous, self.x
 
         def cold_guess() -> np.ndarray:
@@ -215,7 +215,10 @@ class RecedingHorizon:
                 sol = solver.solve(plan if plan is not None else cold_guess(), p, lbx, ubx)
                 cold = None  # (other bounds now)
             if (
-                not stats.end_phase_start and previous is not None and np.any(lbx == ubx) and not self.ctrl_c.requested
+                not stats.end_phase_start
+                and previous is not None
+                and self.task.ends_within(t0)
+                and not self.ctrl_c.requested
             ):  # the end phase begins (a first step there is cold anyway)
                 self.end_phase_from = len(stats.step_seconds)  # (this step's entry)
                 sol = self._start_end_phase(t0, sol, cold, cold_guess, p, lbx, ubx)
@@ -227,7 +230,7 @@ class RecedingHorizon:
                 self.previous = solver.firm_up(previous) or previous
             if self.ctrl_c.requested:
                 raise _InterruptedError
-        return sol, lbx
+        return sol
 
     def _start_end_phase(
         self,
@@ -254,7 +257,7 @@ class RecedingHorizon:
         warm_cost = self.nlp.cost(sol.x, p) if sol.success and cold is None else None
         cold_cost = self.nlp.cost(alt.x, p) if alt.success else None
         record.update({"warm_cost_J": warm_cost, "cold_cost_J": cold_cost})
-        if choose_end_phase_plan(warm_cost, cold_cost) == "cold":
+        if choose_end_phase_plan(warm_cost, cold_cost, self.nlp.settings.end_phase_margin) == "cold":
             record["kept"] = "cold"
             return alt
         return sol
@@ -311,10 +314,13 @@ class RecedingHorizon:
             }
 
 
-def choose_end_phase_plan(warm_cost: float | None, cold_cost: float | None) -> str:
-    """ "warm" or "cold": the end phase's first plan, by the NLP's cost of each [J] (None: that
-    solve did not converge): the cold one where it is cheaper."""
-    if cold_cost is not None and (warm_cost is None or cold_cost < warm_cost):
+def choose_end_phase_plan(warm_cost: float | None, cold_cost: float | None, margin: float) -> str:
+    """The end phase's first plan, "warm" or "cold", by the NLP's cost of each [J] (None: that
+    solve did not converge).  The cold plan is kept only where it is cheaper by more than
+    ``margin`` [J]: two nearly equal local optima (seen 0.03-0.05 J apart) are then not chosen
+    between by rounding, and whichever is kept, the rest of the task -- the end phase's horizon --
+    costs at most ``margin`` more than the other would."""
+    if cold_cost is not None and (warm_cost is None or cold_cost < warm_cost - margin):
         return "cold"
     return "warm"
 

@@ -62,8 +62,11 @@ MIN_TRAVEL = 0.05  # [m] the loss per metre so far counts from this much path on
 class ScaledTiming:
     """What the receding-horizon loop needs to know about a task whose timing law is optimised."""
 
-    def __init__(self, nlp: HorizonNLP, path: ReferencePath, settings: SMPPOSettings) -> None:
+    def __init__(
+        self, nlp: HorizonNLP, path: ReferencePath, settings: SMPPOSettings, end_pose: np.ndarray | None = None
+    ) -> None:
         self.nlp, self.path, self.settings = nlp, path, settings
+        self.end_pose = end_pose  # cyclic: the pose the task ends in, at rest
         self.max_steps = int(np.ceil(settings.max_duration / settings.h - 1e-9))
         self.i_s = 2 * nlp.n  # index of s in the state; sd follows it
         self.rest_from: float | None = None  # [s] the end and rest are required from this time on
@@ -92,6 +95,10 @@ class ScaledTiming:
             )
         if arrives and self.rest_from is None:  # from now on: at the end and at rest by this time
             self.rest_from = t0 + nlp.N * settings.h
+            if self.end_pose is not None:  # cyclic: the path's end by then, at rest in the start pose after
+                # the way back (relaxed later where that is infeasible)
+                self.done_from = self.rest_from
+                self.rest_from += max(self._way_back(x), settings.h)
         if self.done_from is None and x[self.i_s] >= length - END_TOL:  # the path is done: s = L from
             # now on (from this interval's end on if the state is not exactly there yet)
             exact = x[self.i_s] == length and x[self.i_s + 1] == 0.0
@@ -109,8 +116,10 @@ class ScaledTiming:
             feed_reward=self.rest_from is None,
             after_end=nlp.after_end(t0, rest_from),
             path_done=self._path_done(t0),
+            home=self.end_pose,
+            return_time=self._return_time(t0),
         )
-        lbx, ubx = nlp.bounds(t0, rest_from)
+        lbx, ubx = nlp.bounds(t0, rest_from, self.end_pose)
         if self.rest_from is not None or self.done_from is not None:
             lbx, ubx = self._at_the_end(lbx, ubx, t0)
         return p, lbx, ubx
@@ -119,19 +128,46 @@ class ScaledTiming:
         """(N,) s at the ends of the (shifted) plan's intervals; without a plan, where s is now."""
         return self.nlp.unpack(plan)[0][:, -1, self.i_s] if plan is not None else np.full(self.nlp.N, x[self.i_s])
 
-    def fixes_end(self, x: np.ndarray, plan: np.ndarray | None) -> bool:
-        """Whether :meth:`step` fixes the end time at this step (False once it is fixed): the plan
-        at the path's end (and so its TCP at rest) for the last quarter of its horizon, so that rest
-        can be required from the horizon's end on without asking for a sudden stop; or the robot
-        within NEAR_END of it and the plan there by its end; or the path done.  A plan's tail is
-        what decides it, so the loop has a real-time iteration's plan converged first."""
-        if self.rest_from is not None:  # (fixed already)
-            return False
+    def _return_time(self, t0: float) -> float | None:
+        """``cyclic``: the time the way back to the start pose has after this horizon, until the end
+        time (set once the path's end is due, :meth:`step`); None before (while the path goes on,
+        the way back would compete with the progress along it: plans that reached the path's end
+        were seen to stop short of it)."""
+        if self.end_pose is None or self.rest_from is None:
+            return None
+        return self.rest_from - (t0 + self.nlp.N * self.settings.h)
+
+    def _way_back(self, x: np.ndarray) -> float:
+        """[s] the time the joints need to move from state x back to the start pose at their max
+        speeds, each from rest to rest (a triangular speed profile: twice the distance over the
+        max speed): what the cyclic task allows for the way back after the path's end."""
+        n = self.nlp.n
+        return float(np.max(2.0 * np.abs(x[:n] - self.end_pose) / self.nlp.robot.max_speed))
+
+    def _arrives(self, x: np.ndarray, plan: np.ndarray | None) -> bool:
+        """The plan at the path's end (and so its TCP at rest) for the last quarter of its horizon,
+        or the robot within NEAR_END of it and the plan there by its end, or the path done."""
         nlp, length = self.nlp, self.path.length
         s_plan = self._plan_s(x, plan)
         settled = s_plan[-max(1, nlp.N // 4) :] >= length - ARRIVE_TOL
         nearly = x[self.i_s] >= length - NEAR_END and s_plan[-1] >= length - ARRIVE_TOL  # the last millimetre
         return bool(settled.all()) or nearly or x[self.i_s] >= length - END_TOL
+
+    def fixes_end(self, x: np.ndarray, plan: np.ndarray | None) -> bool:
+        """Whether :meth:`step` fixes the end time at this step (False once it is fixed): the plan
+        arrives (:meth:`_arrives`), so that rest can be required from the horizon's end on without
+        asking for a sudden stop (with ``cyclic`` rest in the start pose, after the way back: the
+        end time then lies :meth:`_way_back` later).  A plan's tail is what decides it, so the loop
+        has a real-time iteration's plan converged first."""
+        if self.rest_from is not None:  # (fixed already)
+            return False
+        return self._arrives(x, plan)
+
+    def ends_within(self, t0: float) -> bool:
+        """The end -- the path done, at rest -- required within the horizon from t0 (with ``cyclic``
+        rest in the start pose; the path's end alone, due before it, is not the task's end then)."""
+        end = self.rest_from if self.end_pose is not None else self._end_from
+        return end is not None and end <= t0 + self.nlp.N * self.settings.h + 1e-12
 
     def relax(self, t0: float) -> bool:
         """Where the fixed terminal time makes a step infeasible, move it later by a quarter horizon."""

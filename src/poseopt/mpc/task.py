@@ -37,6 +37,11 @@ class HorizonTask(Protocol):
 
     def path_done(self, x: np.ndarray, t: float) -> bool: ...
 
+    def ends_within(self, t0: float) -> bool:
+        """Whether the task's end -- rest required -- lies within the horizon from t0 (as
+        :meth:`step` last set it up): the end phase."""
+        ...
+
     def fixes_end(self, x: np.ndarray, plan: np.ndarray) -> bool:
         """Whether :meth:`step` with this plan fixes the end time (a plan's tail decides it)."""
         ...

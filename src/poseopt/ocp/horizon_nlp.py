@@ -237,6 +237,8 @@ class HorizonNLP:
         feed_reward: bool = True,
         after_end: np.ndarray | None = None,
         path_done: np.ndarray | None = None,
+        home: np.ndarray | None = None,
+        return_time: float | None = None,
     ) -> np.ndarray:
         """Parameter vector: x0, the references p(s(t_k,j)) (N, d, task_dim; none when time-scaled), hold
         time, credit, last control, which intervals lie after the task's end (``after_end``, see
@@ -244,26 +246,35 @@ class HorizonNLP:
         done (``path_done``, (N,) 0/1: there s_j >= s_{j-1} is switched off, s = L and sd = 0 then
         follow from sdd = 0), the progress weight [J/m] and whether the feed is rewarded.  The
         stored-energy credit is on while the task goes on past the horizon (remaining > 0), or
-        always with ``end_credit = "stored"``.
+        always with ``objective = "spent"`` (the default).
 
         The terminal pose's holding power counts for the path time remaining after the horizon,
         or at most ``terminal_hold_time`` when that is set (the time the robot would need to
         move to a better pose: a shorter horizon cannot see that it may still do so later).
+        With ``cyclic``, ``home`` is the start pose the task ends in, and the way back to it from
+        the horizon's end is weighted by 12 / T^3 for the time T = ``return_time`` it has (at least
+        one interval; None: not weighted, e.g. once the horizon reaches the task's end, where the
+        bounds hold the robot in its start pose).
         """
         hold = max(remaining, 0.0)  # remaining < 0: the horizon covers the task's end
         if self.settings.terminal_hold_time > 0.0:
             hold = min(hold, self.settings.terminal_hold_time)
         refs = [] if references is None else np.ravel(references)
         credit = remaining > 0.0
-        if self.settings.end_credit == "stored":  # what is stored at the task's end counts as recovered: the
-            # credit stays on, and after the end P_w counts (with the credit, creeping lower there earns nothing)
+        if self.settings.objective == "spent":  # E - dV: what is stored at the task's end is not spent, so
+            # the credit stays on, and after the end P_w counts (with the credit, creeping lower there earns nothing)
             credit, after_end = True, None
         after = np.zeros(self.N) if after_end is None else np.asarray(after_end, float)
         extra = []
         if self.n_extra:
             done = np.zeros(self.N) if path_done is None else np.asarray(path_done, float)
             extra = [*done, progress, float(feed_reward)]
-        return np.concatenate([x0, refs, [hold, float(credit)], tau_prev, after, extra])
+        cycle = []
+        if self.settings.cyclic:
+            weighted = return_time is not None and return_time > 0.0
+            back = 12.0 / max(return_time, self.settings.h) ** 3 if weighted else 0.0
+            cycle = [back, *np.asarray(home, float)]
+        return np.concatenate([x0, refs, [hold, float(credit)], tau_prev, after, extra, cycle])
 
     def after_end(self, t0: float, rest_from: float) -> np.ndarray:
         """(N,) 1 for the intervals that start at or after ``rest_from`` (at rest at both ends), else 0;
@@ -276,8 +287,9 @@ class HorizonNLP:
         """(N,) 1 for the intervals of the horizon from t0 that start at or after ``time``, else 0."""
         return (t0 + np.arange(self.N) * self.settings.h >= time - 1e-12).astype(float)
 
-    def bounds(self, t0: float, rest_from: float) -> tuple[np.ndarray, np.ndarray]:
-        """lbx, ubx: joint ranges, speeds and efforts; qd = 0 at interval ends later than ``rest_from``.
+    def bounds(self, t0: float, rest_from: float, end_pose: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """lbx, ubx: joint ranges, speeds and efforts; qd = 0 at interval ends later than ``rest_from``,
+        and there q = ``end_pose`` where one is given (``cyclic``: the task ends in its start pose).
 
         Rest is required at the interval boundaries only: at every collocation point it would
         make q constant, and the servo constraints on the held end point linearly dependent.
@@ -297,6 +309,8 @@ class HorizonNLP:
         for i in speeds:
             lo_x[at_rest, i] = 0.0
             hi_x[at_rest, i] = 0.0
+        if end_pose is not None:
+            lo_x[at_rest, :n] = hi_x[at_rest, :n] = end_pose
         u_lim = np.concatenate([r.max_effort, [np.inf] * self.n_extra])  # sdd: limited by the torques only
         lo_u = np.tile(-u_lim, (self.N, self.n_torques, 1))
         hi_u = np.tile(u_lim, (self.N, self.n_torques, 1))

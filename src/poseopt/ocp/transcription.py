@@ -61,6 +61,9 @@ def build_horizon_nlp(
     progress = ca.SX.sym("progress", n_extra)  # [J/m] what each metre of path left is worth (sMPPO)
     feed_on = ca.SX.sym("feed_on", n_extra)  # 1 while the feed is rewarded, 0 once the end time is fixed
     path_done = ca.SX.sym("path_done", n_extra * big_n)  # 1 for an interval in which the path is done
+    n_cyc = 1 if settings.cyclic else 0
+    back = ca.SX.sym("back", n_cyc)  # [1/s^3] cyclic: 12 / T^3, T the task's time left after the horizon
+    home = ca.SX.sym("home", n * n_cyc)  # cyclic: the start pose the task ends in
     extra_scale = (PATH_ACCEL_SCALE,) if scaled_time else ()
     u_max = ca.DM(np.concatenate([robot.max_effort, extra_scale]))
     tau_max = ca.DM(robot.max_effort)
@@ -106,7 +109,7 @@ def build_horizon_nlp(
             last_u = u
         return dyn_q + dyn_qd + dyn_s + servo + forward, cost, energy, last_u
 
-    def terminal_cost(x_end, hold, credit_on, worth):
+    def terminal_cost(x_end, hold, credit_on, worth, back_w, home_q):
         """c(x_N): the rest of the task as seen from the horizon's end state ``x_end``."""
         q_end, qd_end = x_end[:n], x_end[n : 2 * n]
         terminal = ca.SX(0)
@@ -121,6 +124,11 @@ def build_horizon_nlp(
             terminal += hold * holding
         if scaled_time:  # what the path left after the horizon is worth: progress is rewarded
             terminal += worth * (path.length - x_end[2 * n])
+        if settings.cyclic:  # the way back to the start pose in the time T left: each joint's least copper
+            # loss of a rest-to-rest move by dq in T against its own inertia, Ka (M dq)^2 12 / T^3
+            # (min of the integral of a^2 is 12 dq^2 / T^3), so that the plans turn back in time
+            push = mass_matrix(q_end) @ (q_end - home_q)
+            terminal += back_w * ca.sum1(ca.DM(drives.ka) / ca.DM(drives.gear) ** 2 * push**2)
         return terminal
 
     w, g, cost, energy = [], [], ca.SX(0), ca.SX(0)
@@ -138,7 +146,7 @@ def build_horizon_nlp(
         cost += cost_k
         energy += energy_k
         x_start = xs[-1]
-    cost += terminal_cost(x_start, remaining, credit, progress)
+    cost += terminal_cost(x_start, remaining, credit, progress, back, home)
     x_all = ca.vertcat(*w)
     p_parts = {
         "x0": x0,
@@ -150,6 +158,8 @@ def build_horizon_nlp(
         "path_done": path_done,
         "progress": progress,
         "feed_on": feed_on,
+        "back": back,
+        "home": home,
     }
     p_all = ca.vertcat(*p_parts.values())
     p_at = dict(zip(p_parts, np.cumsum([0] + [v.numel() for v in p_parts.values()])))  # where each part starts
@@ -220,11 +230,14 @@ def _interval_structure(
     )
     z = ca.vertcat(x_start, u_last, w_k)  # (ascending in x: the previous interval's last state, then its last control)
     q = ca.vertcat(ca.SX(0, 1) if k_refs is None else ca.vec(k_refs), after_k, done_k, feed)
-    x_end, hold, credit_on, worth = (
+    n_cyc = p_at["home"] - p_at["back"]
+    x_end, hold, credit_on, worth, back_w, home_q = (
         ca.SX.sym("x_end", nx),
         ca.SX.sym("hold"),
         ca.SX.sym("credit"),
         ca.SX.sym("worth", n_extra),
+        ca.SX.sym("back", n_cyc),
+        ca.SX.sym("home", n_p - p_at["home"]),
     )
     o_uprev, o_after, o_done, o_feed = p_at["u_prev"], p_at["after_end"], p_at["path_done"], p_at["feed_on"]
     k = np.arange(big_n)[:, None]
@@ -249,15 +262,15 @@ def _interval_structure(
         interval=ca.Function("interval", [z, q], [cost_k * COST_SCALE, ca.vertcat(*g_k)]),
         terminal=ca.Function(
             "terminal",
-            [x_end, ca.vertcat(hold, credit_on, worth)],
-            [terminal_cost(x_end, hold, credit_on, worth) * COST_SCALE],
+            [x_end, ca.vertcat(hold, credit_on, worth, back_w, home_q)],
+            [terminal_cost(x_end, hold, credit_on, worth, back_w, home_q) * COST_SCALE],
         ),
         z_index=z_index.astype(np.int64),
         q_index=q_index.astype(np.int64),
         end_index=((big_n - 1) * per + (d - 1) * nx + np.arange(nx)).astype(np.int64),
-        terminal_q_index=np.r_[p_at["remaining"], p_at["credit"], p_at["progress"] + np.arange(n_extra)].astype(
-            np.int64
-        ),
+        terminal_q_index=np.r_[
+            p_at["remaining"], p_at["credit"], p_at["progress"] + np.arange(n_extra), p_at["back"] : n_p
+        ].astype(np.int64),
         p_scale=np.concatenate([np.ones(o_uprev), 1.0 / np.asarray(u_max).ravel(), np.ones(n_p - o_uprev - nu)]),
         n_x=n_w,
         n_p=n_p,

@@ -9,6 +9,7 @@ entry of :data:`PATH_SOURCES`.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -51,8 +52,13 @@ def _waypoints(file: str, options: NoOptions) -> ReferencePath:
 
 
 def _reference(name: str, options: ISO9283Options) -> ReferencePath:
-    points = iso9283_waypoints(options.center, options.cube_edge, options.spacing)
-    return ReferencePath.from_waypoints(points, source=name)
+    return _iso9283_path(tuple(options.center), options.cube_edge, options.spacing)
+
+
+@functools.lru_cache(maxsize=8)
+def _iso9283_path(center: tuple[float, float], cube_edge: float, spacing: float) -> ReferencePath:
+    """The built-in path, built once per set of options in a process (its spline takes ~0.2 s)."""
+    return ReferencePath.from_waypoints(iso9283_waypoints(center, cube_edge, spacing), source="iso9283")
 
 
 PATH_SOURCES: dict[str, PathSource] = {

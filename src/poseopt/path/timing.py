@@ -29,6 +29,12 @@ class TimingLaw(Protocol):
         """s(t) alone."""
         ...
 
+    def motion_envelope(self, t: np.ndarray | float) -> np.ndarray:
+        """0 where the path starts and ends at rest, rising (at least C^1) to 1 once the start is
+        ramped up, falling back to 0 by the end: what a motion beside the path (B's nullspace
+        motion) is scaled by, so that it too starts and ends at rest."""
+        ...
+
 
 @dataclass(frozen=True)
 class RampedFeed:
@@ -75,6 +81,10 @@ class RampedFeed:
 
     def s(self, t: np.ndarray | float) -> np.ndarray:
         return self.evaluate(t)[0]
+
+    def motion_envelope(self, t: np.ndarray | float) -> np.ndarray:
+        """sd(t) / v: the ramps' own shape, 3 tau^2 - 2 tau^3 (C^1, and flat at both ends)."""
+        return self.evaluate(t)[1] / self.feed
 
 
 @dataclass(frozen=True)

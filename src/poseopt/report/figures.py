@@ -9,9 +9,7 @@ Fig. 10: D's timing law against the reference.  Fig. 11 / 12: E(t) / its mechani
 
 from __future__ import annotations
 
-import os
-import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -21,6 +19,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
 from poseopt.methods.registry import METHODS
+from poseopt.report.files import atomic_file
 
 if TYPE_CHECKING:
     from poseopt.api import Result
@@ -37,22 +36,13 @@ MAX_PLOT_POINTS = 4000
 
 
 def save(fig: Figure, folder: Path, name: str) -> list[Path]:
-    """Write ``name``.png and ``name``.svg atomically (temporary file, then rename)."""
-    folder.mkdir(parents=True, exist_ok=True)
+    """Write ``name``.png and ``name``.svg, each atomically (:func:`~poseopt.report.files.atomic_file`)."""
     written = []
     for ext in ("png", "svg"):
         target = folder / f"{name}.{ext}"
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{name}.", suffix=f".{ext}")
-        os.close(fd)
-        try:
-            with rc_context({"svg.hashsalt": "poseopt"}):  # fixed SVG ids and no date: same result, same file
-                fig.savefig(
-                    tmp, format=ext, dpi=150, bbox_inches="tight", metadata={"Date": None} if ext == "svg" else None
-                )
-            os.replace(tmp, target)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with atomic_file(target) as tmp, rc_context({"svg.hashsalt": "poseopt"}):  # fixed SVG ids, no date:
+            # the same result, the same file
+            fig.savefig(tmp, format=ext, dpi=150, metadata={"Date": None} if ext == "svg" else None)
         written.append(target)
     return written
 
@@ -126,14 +116,6 @@ def fig4_states(results: Sequence[Result]) -> Figure:
     axes[0].legend(fontsize=8, loc="best")
     axes[0].set_title("Joint states and gravitational load w(q)", fontsize=9)
     return fig
-
-
-def write_ik_figures(results: Sequence[Result], folder: Path) -> list[Path]:
-    """Fig. 3 and Fig. 4 for the IK methods among ``results`` (those on the same robot)."""
-    chosen = [r for r in results if r.method in ("ik", "energy-ik")]
-    if not chosen:
-        return []
-    return save(fig3_poses(chosen), folder, "fig3_poses") + save(fig4_states(chosen), folder, "fig4_states")
 
 
 def _dense(result: Result, per_interval: int = 10) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -288,24 +270,40 @@ def fig11_energy(results: Sequence[Result], part: str = "P_w") -> Figure:
     return fig
 
 
-def write_figures(results: Sequence[Result], folder: Path) -> list[Path]:
-    """Every figure the given results allow: Fig. 3/4 (IK methods), Fig. 6/7 (MPPO), Fig. 8 (B and C),
-    Fig. 9/10 (sMPPO), Fig. 11/12 (more than one method)."""
-    written = write_ik_figures(results, folder)
+def figure_plan(results: Sequence[Result]) -> dict[str, Callable[[], Figure]]:
+    """The figures the given results allow, by file stem, each as the function that draws it:
+    Fig. 3/4 (IK methods), Fig. 6/7 (MPPO), Fig. 8 (B and C), Fig. 9/10 (sMPPO), Fig. 11/12 (more
+    than one method)."""
+    plan: dict[str, Callable[[], Figure]] = {}
+    ik = [r for r in results if r.method in ("ik", "energy-ik")]
+    if ik:
+        plan["fig3_poses"] = lambda: fig3_poses(ik)
+        plan["fig4_states"] = lambda: fig4_states(ik)
     scaled = [r for r in results if r.method == "smppo"]
     if scaled:
-        written += save(fig6_paths(scaled[0], marker_every=0.25), folder, "fig9_paths_smppo")
-        written += save(fig10_timing_law(scaled), folder, "fig10_timing_law")
+        plan["fig9_paths_smppo"] = lambda: fig6_paths(scaled[0], marker_every=0.25)
+        plan["fig10_timing_law"] = lambda: fig10_timing_law(scaled)
     if len(results) > 1 or scaled:
-        written += save(fig11_energy(results), folder, "fig11_energy")
-        written += save(fig11_energy(results, "P_mech"), folder, "fig12_energy_mech")
+        plan["fig11_energy"] = lambda: fig11_energy(results)
+        plan["fig12_energy_mech"] = lambda: fig11_energy(results, "P_mech")
     mppo = [r for r in results if r.method.startswith("mppo")]
     full = [r for r in mppo if r.method == "mppo"] or mppo
     if full:
-        written += save(fig6_paths(full[0]), folder, "fig6_paths")
+        plan["fig6_paths"] = lambda: fig6_paths(full[0])
     if mppo or scaled:
-        written += save(fig7_errors(mppo + scaled), folder, "fig7_errors")
+        plan["fig7_errors"] = lambda: fig7_errors(mppo + scaled)
     b_and_c = [r for r in results if r.method in ("energy-ik", "mppo")] or mppo
     if mppo and b_and_c:
-        written += save(fig8_states_energy(b_and_c), folder, "fig8_states_energy")
+        plan["fig8_states_energy"] = lambda: fig8_states_energy(b_and_c)
+    return plan
+
+
+def write_figures(results: Sequence[Result], folder: Path, missing_only: bool = False) -> list[Path]:
+    """Every figure of :func:`figure_plan` as PNG and SVG in ``folder``; with ``missing_only``
+    only those of which a file is missing (a reused result's figures are already there)."""
+    written = []
+    for name, draw in figure_plan(results).items():
+        if missing_only and all((folder / f"{name}.{ext}").exists() for ext in ("png", "svg")):
+            continue
+        written += save(draw(), folder, name)
     return written

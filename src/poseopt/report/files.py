@@ -6,7 +6,10 @@ import csv
 import io
 import json
 import os
-import tempfile
+import secrets
+import shutil
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -14,8 +17,10 @@ import numpy as np
 from poseopt import __version__
 from poseopt.api import SUMMARY_KEYS, Result, robot_for
 from poseopt.config.scenario import Scenario
+from poseopt.config.writer import scenario_toml
 from poseopt.evaluate import evaluate
 from poseopt.ocp.collocation import Collocation
+from poseopt.path.sources import PATH_SOURCES
 from poseopt.trajectory import UNFINISHED, CollocationTrajectory, Trajectory
 
 
@@ -30,17 +35,31 @@ def trajectory_columns(joints: list[str], task: tuple[str, ...]) -> list[str]:
     )
 
 
-def write_atomic(path: Path, text: str) -> None:
-    """Write a file via a temporary file and a rename: never a half-written file."""
+@contextmanager
+def atomic_file(path: Path) -> Iterator[Path]:
+    """A temporary file beside ``path`` to write, renamed to ``path`` when the block ends without
+    an error (never a half-written file; removed otherwise).  It is created with mode 0666 less the
+    user's umask, as any file the user writes (a result copied to a shared folder stays readable)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    while True:
+        tmp = path.parent / f".{path.name}.{secrets.token_hex(6)}.tmp"
+        try:
+            os.close(os.open(tmp, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o666))
+            break
+        except FileExistsError:  # pragma: no cover - a name taken by a run beside this one
+            continue
     try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            fh.write(text)
+        yield tmp
         os.replace(tmp, path)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through :func:`atomic_file`."""
+    with atomic_file(path) as tmp, open(tmp, "w", newline="") as fh:
+        fh.write(text)
 
 
 def trajectory_table(result: Result) -> np.ndarray:
@@ -48,9 +67,22 @@ def trajectory_table(result: Result) -> np.ndarray:
     return np.column_stack([tr.t, tr.s, tr.q, tr.qd, tr.qdd, tr.tau, ev.p_ref, ev.tcp, ev.P_w, ev.P_loss, ev.P_mech])
 
 
+OUTPUTS = ("trajectory.csv", "summary.json", "scenario.toml")  # the result files of every method
+
+
 def write_result(result: Result, folder: str | Path) -> Path:
-    """Write ``trajectory.csv`` and ``summary.json`` of one method into ``folder``."""
+    """Write ``trajectory.csv``, ``summary.json`` and ``scenario.toml`` (the merged scenario, every
+    field; with a copy of the path's file beside it, which it names) of one method into ``folder``."""
     folder = Path(folder)
+    files = {}
+    for key, value in result.scenario.path_spec.items():
+        source = PATH_SOURCES.get(key)
+        if source is not None and source.file:
+            name = Path(value).name
+            files[value] = name if name not in OUTPUTS else f"input_{name}"
+            with atomic_file(folder / files[value]) as tmp:
+                shutil.copyfile(value, tmp)
+    write_atomic(folder / "scenario.toml", scenario_toml(result.scenario, files))
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(trajectory_columns(result.robot.names, result.robot.task_names))
