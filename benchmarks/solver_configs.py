@@ -33,8 +33,8 @@ from poseopt.solvers.rti import RealTimeIteration
 
 CONFIGS: dict[str, dict] = {
     "ipopt": {"solver": "ipopt"},  # every warm step converged by IPOPT: shift "insert"; IPOPT's monotone barrier
-    # from mu 1e-6 on warm starts; tol 1e-5; perturb_always_cd (the default before this version; the
-    # configurations below that set "solver": "ipopt" are variations of it)
+    # from mu 1e-6 on warm starts; tol 1e-5; perturb_always_cd (the configurations below that set
+    # "solver": "ipopt" are variations of it)
     "default": {},  # the settings' defaults: real-time iterations, at most 5 Newton steps, rti_dual_tol 1e-4
     "adaptive-mu": {
         "solver": "ipopt",
@@ -57,7 +57,7 @@ CONFIGS: dict[str, dict] = {
     "repeat-shift": {
         "solver": "ipopt",
         "shift": "repeat",
-    },  # the warm start's new interval a copy of the last (before this version)
+    },  # the warm start's new interval a copy of the last
     "insert-shift": {
         "solver": "ipopt",
         "shift": "insert",
@@ -81,7 +81,7 @@ CONFIGS: dict[str, dict] = {
     "interpreted": {"derivatives": "interpreted"},  # the default, its derivatives interpreted by CasADi, not compiled
     "rti-1": {"solver": "rti", "rti_max_iter": 1, "rti_dual_tol": 0.0},  # real-time iterations: at most 1
     # Newton step a warm step, applied once the constraints are met (the stationarity not checked)
-    "rti-2": {"solver": "rti", "rti_max_iter": 2, "rti_dual_tol": 0.0},  # (the last version's default rti)
+    "rti-2": {"solver": "rti", "rti_max_iter": 2, "rti_dual_tol": 0.0},  # (no stationarity check)
     "rti-3": {"solver": "rti", "rti_max_iter": 3, "rti_dual_tol": 0.0},
     "rti-5": {"solver": "rti", "rti_max_iter": 5, "rti_dual_tol": 0.0},
     "rti-dual1e-4": {

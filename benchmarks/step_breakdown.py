@@ -98,8 +98,8 @@ def main() -> None:
         f"{dict(collections.Counter(e['status'] for e in other))}"
     )
     print(
-        f"  not solved: {run.end_phase_followed} steps following the end phase's plan, "
-        f"{run.infeasible_waited} waiting after an infeasible step; IPOPT in firm_up etc.: "
+        f"  not solved: {run.stats.end_phase_followed} steps following the end phase's plan, "
+        f"{run.stats.infeasible_waited} waiting after an infeasible step; IPOPT in firm_up etc.: "
         f"{total - sum(e['total'] for e in log):.1f} s with the loop's own work"
     )
 

@@ -73,16 +73,24 @@ def test_run_writes_the_contract(short_scenario, tmp_path, capsys):
 
 def test_the_folders_scenario_toml_reproduces_the_result(short_scenario, tmp_path):
     """scenario.toml: the merged scenario, every field (defaults included), beside a copy of the
-    waypoint file it names; run from the folder, it gives the same trajectory to the last digit."""
+    waypoint file it names; loaded back it is the same scenario (the same robot, drives, path,
+    timing, start and every method's settings), and run from the folder it gives the same
+    trajectory to the last digit."""
     import tomllib
 
+    from poseopt import load_scenario
+
     first, again = tmp_path / "first", tmp_path / "again"
-    assert main(["run", str(short_scenario), "--method", "mppo", "--out", str(first)]) == 0
+    assert main(["run", str(short_scenario), "--method", "energy-ik", "--out", str(first)]) == 0
     data = tomllib.loads((first / "scenario.toml").read_text())
     assert data["path"] == {"waypoints": "short.csv"} and (first / "short.csv").read_text() == SHORT_PATH
     assert data["methods"]["mppo"]["objective"] == "spent" and "end_phase_margin" in data["methods"]["mppo"]
     assert data["timing"] == {"law": "ramped", "duration": 4.0, "ramp": 0.5}
-    assert main(["run", str(first / "scenario.toml"), "--method", "mppo", "--out", str(again)]) == 0
+    original, reloaded = load_scenario(short_scenario), load_scenario(first / "scenario.toml")
+    for part in ("name", "chain", "drives", "timing", "start", "ik", "energy_ik", "mppo", "smppo"):
+        assert getattr(reloaded, part) == getattr(original, part), part
+    assert np.array_equal(reloaded.path.waypoints, original.path.waypoints)
+    assert main(["run", str(first / "scenario.toml"), "--method", "energy-ik", "--out", str(again)]) == 0
     assert (again / "trajectory.csv").read_bytes() == (first / "trajectory.csv").read_bytes()
 
 
@@ -114,8 +122,7 @@ def test_without_a_c_compiler_mppo_runs_interpreted_and_says_so(short_scenario, 
     """derivatives = "compiled" on a machine without a C compiler: the run is done (interpreted),
     its summary says so and why, and the CLI warns in one line; with one, the same run's energy
     is the same to the last digit (the same values, docs/performance.md)."""
-    monkeypatch.setenv("POSEOPT_CACHE", str(tmp_path / "cache"))
-    out = tmp_path / "compiled"
+    out = tmp_path / "compiled"  # (the user's compiler cache: compiled now or before)
     assert main(["run", str(short_scenario), "--method", "mppo", "--out", str(out)]) == 0
     compiled = json.loads((out / "summary.json").read_text())
     assert compiled["derivatives"] == "compiled"
@@ -143,7 +150,7 @@ def _check_figures(folder: Path, names: tuple[str, ...] = ("fig3_poses", "fig4_s
 
 def test_compare_writes_one_folder_per_method_and_a_table(compared):
     out, printed = compared.out, compared.printed
-    assert "100.0 %" in printed and "energy J" in printed
+    assert "100.0 %" in printed and "spent J" in printed and "E J" in printed
     for method in ("ik", "energy-ik", "mppo-3joint"):
         _check_folder(out / method, ["rail", "shoulder", "elbow"])
     summary = _check_folder(out / "mppo", ["rail", "shoulder", "elbow", "hex_x", "hex_y"])
@@ -199,10 +206,12 @@ def test_validate_reference(capsys):
 
 
 def test_python_dash_m_is_the_command():
-    """``python -m poseopt`` runs the same entry point: the reference scenario validates, exit code 0,
-    and a bad scenario name fails with exit code 2 and a one-line error."""
-    ok = subprocess.run([sys.executable, "-m", "poseopt", "validate", "paper"], capture_output=True, text=True)
-    assert ok.returncode == 0 and "ok" in ok.stdout
+    """``python -m poseopt`` runs the same entry point: it knows its version, exit code 0, and a bad
+    scenario name fails with exit code 2 and a one-line error."""
+    import poseopt
+
+    ok = subprocess.run([sys.executable, "-m", "poseopt", "--version"], capture_output=True, text=True)
+    assert ok.returncode == 0 and ok.stdout.strip() == f"poseopt {poseopt.__version__}"
     bad = subprocess.run(
         [sys.executable, "-m", "poseopt", "validate", "no-such-scenario"], capture_output=True, text=True
     )

@@ -6,6 +6,7 @@ of issue 7: never a traceback, never another exception type, always the file nam
 
 from __future__ import annotations
 
+import dataclasses
 import tempfile
 from pathlib import Path
 
@@ -16,6 +17,7 @@ from hypothesis import strategies as st
 import poseopt
 from poseopt.cli import main
 from poseopt.errors import ScenarioError
+from poseopt.feasibility import tcp_acceleration_warning
 from poseopt.path.waypoints import read_waypoints
 
 FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -171,7 +173,5 @@ def test_corner_acceleration_beyond_the_hexapod_is_warned(tmp_path, paper, capsy
     assert "at the TCP at s = 5.684 m" in err and "hex_y" in err
     assert abs(said - demand) < 0.02 * demand  # the check samples the path every 10 um
     assert 30.0 * (demand + 9.81) > 3000.0  # and it is right to warn
-    slow = tmp_path / "slow.toml"
-    slow.write_text('base = "paper"\n[timing]\nduration = 200.0\n')
-    assert main(["validate", str(slow)]) == 0
-    assert "warning" not in capsys.readouterr().err
+    slow = dataclasses.replace(paper, timing=dataclasses.replace(paper.timing, duration=200.0))
+    assert tcp_acceleration_warning(slow, slow.robot) == ""

@@ -336,3 +336,25 @@ def test_smppo_has_its_own_real_time_iteration_defaults_unless_mppo_sets_them(tm
     assert (sc.smppo.rti_max_iter, sc.smppo.rti_dual_tol) == (6, 1e-4) and sc.mppo.rti_max_iter == 5
     sc = load('[methods.mppo]\nsolver = "ipopt"\n')
     assert sc.smppo.solver == "ipopt"
+
+
+def test_the_docs_list_every_setting_as_it_is_declared():
+    """docs/scenarios.md's settings tables are the declarations' own (each setting declared once:
+    the loader checks against them, the docs show them); regenerate a table with
+    ``poseopt.config.settings.settings_table`` where this fails."""
+    from poseopt.config.loader import REGISTRIES
+    from poseopt.config.settings import EnergyIKSettings, IKSettings, MPPOSettings, SMPPOSettings, settings_table
+    from poseopt.path.sources import ISO9283Options
+    from poseopt.path.timing import RampedOptions
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "scenarios.md").read_text()
+    tables = [
+        settings_table(ISO9283Options),
+        settings_table(RampedOptions),
+        settings_table(IKSettings),
+        settings_table(EnergyIKSettings),
+        settings_table(MPPOSettings, registries=REGISTRIES),
+        settings_table(SMPPOSettings, MPPOSettings, registries=REGISTRIES),
+    ]
+    for table in tables:
+        assert table in text, table

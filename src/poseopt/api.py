@@ -98,8 +98,22 @@ def check(scenario: Scenario, method: str) -> None:
 def run(scenario: Scenario, method: str, horizon: str = "receding") -> Result:
     """Check, solve and evaluate one method on a scenario.
 
-    ``horizon="full"`` (MPPO only) solves the whole task as one NLP, started from the
-    receding-horizon solution: the optimum for the timing law, and E_mpc / E_full.
+    Args:
+        scenario: a loaded scenario (:func:`poseopt.load_scenario`).
+        method: a name of :data:`~poseopt.methods.registry.METHODS` ("ik", "energy-ik", "mppo",
+            "mppo-3joint", "smppo").
+        horizon: "receding", or "full" (C only): after the receding-horizon run, the whole task as
+            one NLP from several starts (``methods/offline.py``).
+
+    Returns:
+        The trajectory and its evaluation (energy in J, errors in m, limit violations).
+
+    Raises:
+        PoseoptError: an unknown method, or "full" for a method without a receding horizon.
+        FeasibilityError: the path or its feed is beyond the robot (before any solving).
+        SolverError: not even the first receding-horizon step could be applied.
+        KeyboardInterrupt: Ctrl-C before anything was done (after that, the result is returned
+            with status "interrupted").
     """
     if method not in METHODS:
         raise PoseoptError(f"unknown method {method!r}; available: {', '.join(METHODS)}")

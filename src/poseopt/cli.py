@@ -90,17 +90,14 @@ def _cores() -> int:
 def _default_jobs(todo: list[str]) -> int:
     """compare's default ``--jobs``: one per CPU core, and on a machine of two or more cores at
     least one per receding-horizon run to compute.  Three about equally long runs on two cores end
-    together after ~1.5 runs' time side by side, against 2 runs' time two, then one (the
-    reference, 2 cores: 341 s against 434 s, the same results; each step then takes longer in
-    wall time, not in CPU time: the table's "cpu ms")."""
+    together after ~1.5 runs' time side by side, against 2 runs' time two, then one (the same
+    results; each step then takes longer in wall time, not in CPU time: the table's "cpu ms")."""
     cores = _cores()
     return cores if cores < 2 else max(cores, sum(METHODS[m].receding for m in todo))
 
 
 OK_STATUS = ("converged", *OK_DETAILS)  # (an IK sample's word, and the horizon solvers')
-# compare --jobs: the order methods are started in, so that side by side they end together (on the
-# reference, 2 cores: C 167 s then C on 3 joints 146 s in one process, D 220 s then B and A in the
-# other: 5.5 min; C, C on 3 joints, D in that order took 6.3 min, D waiting for C)
+# compare --jobs: the order methods are started in, the longest first, so that side by side they end together
 LONGEST_FIRST = ("mppo", "smppo", "mppo-3joint", "energy-ik", "ik")
 
 

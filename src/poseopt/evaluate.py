@@ -34,8 +34,8 @@ class Evaluation:
     energy_mech_J: float
     energy_potential_change_J: float
     energy_no_regen_J: float
-    tcp: np.ndarray  # (N, 2) h(q)
-    p_ref: np.ndarray  # (N, 2) p(s)
+    tcp: np.ndarray  # (N, task_dim) h(q)
+    p_ref: np.ndarray  # (N, task_dim) p(s)
     error: np.ndarray  # (N,) e(t) [m]
     rmse_m: float
     max_error_m: float
@@ -57,6 +57,19 @@ def evaluate(
     path: ReferencePath,
     dense_per_interval: int = DENSE_PER_INTERVAL,
 ) -> Evaluation:
+    """The figures of merit of ``traj`` (module doc), the same code for every method.
+
+    Args:
+        traj: the trajectory; its own quadrature weights integrate the power.
+        robot: the robot it ran on (its joints, in the trajectory's order).
+        drives: that robot's drives.
+        path: the reference path p(s) the trajectory's ``s`` refers to.
+        dense_per_interval: times per interval between the rows at which the error is evaluated.
+
+    Returns:
+        Powers [W] per row, energies [J], the tracking error [m] at the rows and dense, and the
+        limits exceeded (joint, largest excess in the joint's unit).
+    """
     w = traj.quadrature_weights()
     power = drives.evaluate(traj.tau, traj.qd)
     tcp = robot.tcp(traj.q)

@@ -38,9 +38,38 @@ def setting(
     return dataclasses.field(default=default, metadata=meta)
 
 
-def describe(cls: type) -> list[tuple[str, Any, dict[str, Any]]]:
-    """(name, default, metadata) of each setting of a settings class, in declaration order."""
-    return [(f.name, f.default, dict(f.metadata)) for f in dataclasses.fields(cls)]
+def settings_table(cls: type, base: type | None = None, registries: dict[str, tuple[str, ...]] | None = None) -> str:
+    """A Markdown table of a settings class's declarations (key, default, unit, allowed, meaning),
+    as docs/scenarios.md lists them; with ``base``, only the settings ``cls`` adds or redeclares;
+    ``registries``: the choices of the settings that take theirs from a registry."""
+    inherited = {f.name: f for f in dataclasses.fields(base)} if base else {}
+    rows = ["| key | default | unit | allowed | meaning |", "|---|---|---|---|---|"]
+    for f in dataclasses.fields(cls):
+        if f.name in inherited and inherited[f.name].default == f.default:
+            continue
+        meta = f.metadata
+        bounds = [f"{op} {meta[k]:g}" for k, op in (("gt", ">"), ("ge", ">="), ("le", "<=")) if meta.get(k) is not None]
+        choices = meta.get("choices") or ((registries or {}).get(meta["registry"]) if meta.get("registry") else None)
+        if f.type == "bool":
+            choices = ("true", "false")
+        allowed = (
+            ", ".join(f"`{c}`" for c in choices) if isinstance(choices, tuple) else (choices or " and ".join(bounds))
+        )
+        default = (
+            "(required)" if f.default is REQUIRED else f"`{_toml(f.default)}`" if f.default is not None else "unset"
+        )
+        rows.append(f"| `{f.name}` | {default} | {meta.get('unit', '')} | {allowed} | {meta.get('doc', '')} |")
+    return "\n".join(rows)
+
+
+def _toml(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return f'"{value}"'
+    if isinstance(value, tuple):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    return f"{value:g}" if isinstance(value, float) else str(value)
 
 
 @dataclass(frozen=True)
@@ -209,6 +238,6 @@ __all__ = [
     "IKSettings",
     "MPPOSettings",
     "SMPPOSettings",
-    "describe",
+    "settings_table",
     "setting",
 ]

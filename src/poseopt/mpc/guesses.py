@@ -34,10 +34,10 @@ def extend_last_interval(nlp: HorizonNLP, terms: IKTerms, plan: np.ndarray, targ
     by one interval (4.7 mm at the reference feed), the largest residual a warm step starts
     from.  Here each collocation point of the new interval moves on from the interval's start at
     its velocity and is pulled onto its reference by IK within the joint ranges, with the torques
-    of that motion.  Measured: the residual drops from 4.66 to 0.17 (scaled), but a step takes
-    about 9 more IPOPT iterations, since the shifted multipliers no longer fit the guess
-    (docs/performance.md).  ``targets(xs)`` gives the (d, task_dim) references of the last interval from
-    the extrapolated states xs (d, nx) (the task's; sMPPO's depend on s).
+    of that motion.  (The residual drops from 4.66 to 0.17, scaled, but a step takes about 9 more
+    IPOPT iterations: the shifted multipliers no longer fit the guess.)  ``targets(xs)`` gives the
+    (d, task_dim) references of the last interval from the extrapolated states xs (d, nx) (the
+    task's; sMPPO's depend on s).
     """
     xs, us = nlp.unpack(np.array(plan, float))  # a copy: unpack's blocks are views
     n, h = nlp.n, nlp.settings.h

@@ -14,19 +14,23 @@ terminal cost therefore values the path left after the horizon: each metre of it
 the holding power for the time it takes at the highest feed, P_hold(q) / feed_max [J/m], or the
 drive losses per metre of path so far where that is more (or the scenario's ``progress_weight``).
 A run whose feed stays below 1 mm/s for ``stall_time`` seconds short of the end is stopped and
-says so (status "degraded", ``stopped``).  Once a plan is at the end (within ARRIVE_TOL) for the
-last quarter of its horizon -- or reaches it by its horizon's end while the robot is within
-NEAR_END of it -- the end of that horizon becomes a fixed terminal time: from it on,
-s = L and every joint at rest at the interval boundaries (a plan that meets it still meets it
-shifted; rest bounds at an arrival time predicted anew at each step were seen to stop the robot
-short of the end, and rest required only at the receding horizon's end let the nullspace motion
-go on for ever).  From then on (docs/method-d.md, "The end phase"): the terminal credit and
-hold time end for good, as in C's last horizons; the feed is no longer rewarded (for a fixed
-distance in a fixed time the reward only favours stop-and-go); after the end time only the
-losses count (as in C); and from the end time, or from when the path is done if earlier,
-s = L and sd = 0 follow from sdd = 0 (left free, their bounds and s' = sd are all active at
-once; fixed by bounds, the collocation equations of s are equations in fixed variables only).
-The duration is a result: the run ends when the path is done and the robot at rest.
+says so (status "degraded", ``stopped``).
+
+The end time: once a plan is at the end (within ARRIVE_TOL) for the last quarter of its horizon
+-- or reaches it by its horizon's end while the robot is within NEAR_END of it -- the end of that
+horizon becomes a fixed end time: from it on, s = L and every joint at rest at the interval
+boundaries (a plan that meets it still meets it shifted; rest bounds at an arrival time predicted
+anew at each step stop the robot short of the end, and rest required only at the receding
+horizon's end lets the nullspace motion go on for ever).  From then on (docs/method-d.md): the
+hold time ends, and with the paper's objective the stored-energy credit too, as in C's last
+horizons; the feed is no longer rewarded (for a fixed distance in a fixed time the reward only
+favours stop-and-go); with the paper's objective only the losses count after the end time (as in
+C); and from the end time, or from when the path is done if earlier, s = L and sd = 0 follow from
+sdd = 0 (left free, their bounds and s' = sd are all active at once; fixed by bounds, the
+collocation equations of s would be equations in fixed variables only).  With ``cyclic`` the end
+time -- rest in the start pose -- lies the way back after the path's end, and the way back is
+weighted from the path's end on (:meth:`ScaledTiming._return_time`).  The duration is a result:
+the run ends when the path is done and the robot at rest.
 """
 
 from __future__ import annotations

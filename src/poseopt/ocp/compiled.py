@@ -10,8 +10,7 @@ interpreter to the last bit (the same operations in the same order; no ``-ffast-
 
 Only small functions are compiled: one interval's derivatives (``ocp/structure.py``), a few
 hundred kB of C each, about a second of ``-O1`` each.  (The whole expanded horizon is ~65 times
-that: issue 6's first trial, JIT of the expanded NLP, made a 50 MB C file gcc did not finish in
-4 minutes, docs/performance.md.)
+that: a 50 MB C file that gcc does not compile in minutes.)
 
 Compiling is an optimisation, never a requirement: without a compiler, or if it fails, the
 caller gets None and the reason, and the NLP is evaluated by CasADi's interpreter (slower, the

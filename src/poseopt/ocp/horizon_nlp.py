@@ -148,8 +148,8 @@ class HorizonNLP:
         of the interval before them is inserted.  A horizon's last intervals are shaped by its
         terminal cost (torques and speeds tapering off for the credit of what is stored at its end);
         one step later the optimum ends the same way one interval further on, while the interval
-        that used to end the horizon now continues the motion.  Measured on the reference (20 warm
-        steps re-solved, docs/performance.md): 11 -> 3-4 IPOPT iterations a step.  ``keep`` = 0
+        that used to end the horizon now continues the motion (on the reference: 3-4 IPOPT
+        iterations a warm step instead of 11).  ``keep`` = 0
         (``"repeat"``, and ``"extend"``, which then replaces the copy): repeat the last interval.
         With ``path_state`` (primal values of sMPPO) the path parameter s of the inserted copy and
         of what follows it moves on by the copy's own travel, so that s keeps going forward.
@@ -183,12 +183,11 @@ class HorizonNLP:
         Derived once for one interval and its terminal cost (:attr:`structure`,
         ``ocp/structure.py``) and mapped over the horizon, instead of from the whole
         horizon's f and g: the same values (``test_the_solvers_derivative_functions_match_casadis_own``),
-        derived and common subexpressions eliminated on 1/N of the expression graph.  Measured on
-        the reference horizon (``benchmarks/setup_time.py --flat``): set-up 13.8 -> 0.54 s (C),
-        28.3 -> 1.1 s (D).  With ``derivatives = "compiled"`` (the default) the interval's
-        functions are C code (``ocp/compiled.py``): the same values to the last bit, the
-        Jacobian and Hessian 4.6x and 9.5x faster (C, through CasADi's buffers,
-        ``benchmarks/setup_time.py``; :attr:`evaluation` says which it is).
+        derived and common subexpressions eliminated on 1/N of the expression graph (a set-up of
+        about half a second on the reference horizon instead of 14-28 s).  With ``derivatives =
+        "compiled"`` (the default) the interval's functions are C code (``ocp/compiled.py``): the
+        same values to the last bit, the Jacobian and Hessian several times faster
+        (``benchmarks/setup_time.py``; :attr:`evaluation` says which it is).
         Without a structure (an NLP built elsewhere), from the whole f and g with ``ca.cse``.
         """
         return {name: fun for name, fun in self._derivatives[0].items() if name != "g"}

@@ -144,6 +144,6 @@ def structured_derivatives(s: IntervalStructure, compiled: bool = False) -> tupl
     }
     if how.startswith("interpreted"):
         # expanded to SX: the map's N calls inlined, one flat algorithm each (as fast as the whole
-        # horizon's own: C's Jacobian 0.79 ms a call expanded, 1.49 ms as the MX graph; docs/performance.md)
+        # horizon's own: C's Jacobian 0.79 ms a call expanded, 1.49 ms as the MX graph)
         functions = {name: fun.expand() for name, fun in functions.items()}
     return functions, how

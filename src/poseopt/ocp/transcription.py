@@ -44,6 +44,16 @@ def build_horizon_nlp(
     as one more control (so s and sd are continuous), the servo constraint is p(s) = h(q) with
     p the path's B-spline, sd is bounded by the feed limits, the cost gains -lambda sd^2, and the
     terminal cost the progress term (L - s_N) x the progress weight.
+
+    Args:
+        robot: the robot model (its task coordinates fix the servo constraint's size).
+        drives: its drives (P_w, eq. 4.12 / 5.18).
+        settings: the horizon's length, degree, formulation, objective and cost terms.
+        path: the path, for a time-scaled horizon (D); None for C, whose references are parameters.
+
+    Returns:
+        The NLP with its variables, parameters, cost, constraints, layout and derivatives; no
+        solver is built (``solvers/``).
     """
     scaled_time = path is not None
     n, d, big_n, h = robot.n, settings.degree, settings.horizon, settings.h

@@ -32,8 +32,8 @@ def _arc_length(spline: BSpline, a: np.ndarray, b: np.ndarray) -> np.ndarray:
 class ReferencePath:
     """p(s), dp/ds and d^2p/ds^2 for s in [0, L] (arc length, metres)."""
 
-    waypoints: np.ndarray  # (N, 2) [m]
-    spline: BSpline  # p(s), 2-D values
+    waypoints: np.ndarray  # (N, dimension) [m]
+    spline: BSpline  # p(s), values of the waypoints' dimension
     waypoint_s: np.ndarray  # arc length at each waypoint [m]
     source: str = field(default="")
 
@@ -92,7 +92,8 @@ class ReferencePath:
         [0, L] it is :meth:`position`.
         """
         coeffs = np.asarray(self.spline.c, float).reshape(-1).tolist()
-        spline = ca.Function.bspline("p_bspline", [list(self.spline.t)], coeffs, [int(self.spline.k)], 2)
+        dimension = self.waypoints.shape[1]
+        spline = ca.Function.bspline("p_bspline", [list(self.spline.t)], coeffs, [int(self.spline.k)], dimension)
         s = ca.MX.sym("s")
         length = self.length
         p0, t0 = ca.DM(self.position(0.0)), ca.DM(self.tangent(0.0))

@@ -71,8 +71,16 @@ OUTPUTS = ("trajectory.csv", "summary.json", "scenario.toml")  # the result file
 
 
 def write_result(result: Result, folder: str | Path) -> Path:
-    """Write ``trajectory.csv``, ``summary.json`` and ``scenario.toml`` (the merged scenario, every
-    field; with a copy of the path's file beside it, which it names) of one method into ``folder``."""
+    """Write one method's result files into ``folder`` (docs/output.md), each atomically.
+
+    Args:
+        result: what :func:`poseopt.run` returned.
+        folder: the output folder (created if missing).
+
+    Returns:
+        The folder, holding ``trajectory.csv``, ``summary.json``, ``scenario.toml`` (the merged
+        scenario, every field) and a copy of the path's file that ``scenario.toml`` names.
+    """
     folder = Path(folder)
     files = {}
     for key, value in result.scenario.path_spec.items():

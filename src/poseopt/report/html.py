@@ -72,7 +72,8 @@ def write_html_report(
 <style>
 body {{ font-family: sans-serif; max-width: 1100px; margin: 2em auto; color: #222; }}
 table {{ border-collapse: collapse; font-size: 0.85em; }}
-td, th {{ border: 1px solid #bbb; padding: 0.2em 0.5em; text-align: right; }}
+td, th {{ border: 1px solid #bbb; padding: 0.2em 0.5em; text-align: right; white-space: nowrap; }}
+.wide {{ overflow-x: auto; }}
 td:first-child, th:first-child {{ text-align: left; }}
 figure {{ margin: 1.5em 0; }} img {{ max-width: 100%; }}
 figcaption {{ font-size: 0.9em; color: #555; }}
@@ -81,11 +82,13 @@ pre {{ background: #f5f5f5; padding: 0.8em; overflow-x: auto; font-size: 0.8em; 
 <h1>poseopt comparison: scenario {esc(scenario.name)}</h1>
 <p>{esc(scenario.description)} (source {esc(scenario.source)}, digest {esc(scenario.digest)}).</p>
 <h2>Energy and accuracy</h2>
-<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>
-<p>E = integral of P_w with regeneration (the quadrature of the applied torques for the collocation
-methods); E-dV takes out the change of potential energy between the start and end poses; no-regen
-clips each drive's power at zero. "paper" is the paper's own share of A's energy and duration
-(Sect. 7) for comparison, not a target.</p>
+<div class="wide"><table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>
+<p><b>spent</b> = E &minus; dV, the energy really spent: what the drives lose, the headline (a
+machining cell repeats its task, and potential energy stored at the end is not spent); its share is
+of A's. E = the integral of P_w with regeneration, the paper's figure (the quadrature of the
+applied torques for the collocation methods), with its share of A's E beside the paper's own share
+("paper", Sect. 7: for comparison, not a target); dV = V(end) &minus; V(start); no-regen clips each
+drive's power at zero.</p>
 <ul>{status}</ul>
 {"".join(f"<p>{esc(n)}</p>" for n in notes)}
 <h2>Figures</h2>

@@ -14,13 +14,15 @@ PAPER = {
 
 COLUMNS = (
     "method",
-    "energy J",
+    "spent J",  # E - dV, the energy really spent: the headline
+    "of A",
+    "E J",  # the paper's E, with regeneration
+    "E of A",
+    "paper",
     "loss J",
     "mech J",
-    "E-dV J",
+    "dV J",
     "no-regen J",
-    "of A",
-    "paper",
     "duration s",
     "paper s",
     "RMSE m",
@@ -32,12 +34,23 @@ COLUMNS = (
 )
 
 
+def spent(summary: dict[str, Any]) -> float:
+    """E - dV [J]: the energy really spent (what the drives lose; what is stored at the end is not spent)."""
+    return summary["energy_J"] - summary["energy_potential_change_J"]
+
+
+def _share(value: float, of: float | None) -> str:
+    return f"{100 * value / of:.1f} %" if of else "-"
+
+
 def comparison_rows(summaries: dict[str, dict[str, Any]], reference: str = "ik") -> list[tuple[str, ...]]:
-    """One row of strings a method: energy and its parts, share of A (and the paper's), duration,
-    errors, total solve time and median step time, wall and CPU, and what solved the steps
-    (receding-horizon methods: "rti", real-time iterations, with "+dual" when their stationarity
-    is checked too, or "ipopt")."""
-    e_ref = summaries[reference]["energy_J"] if reference in summaries else None
+    """One row of strings a method: the energy spent (E - dV) and its share of A's, E and its
+    share of A's beside the paper's share, the loss and mechanical parts, dV, E without
+    regeneration, duration, errors, total solve time and median step time, wall and CPU, and what
+    solved the steps (receding-horizon methods: "rti", real-time iterations, with "+dual" when
+    their stationarity is checked too, or "ipopt")."""
+    ref = summaries.get(reference)
+    spent_ref, e_ref = (spent(ref), ref["energy_J"]) if ref else (None, None)
     rows = []
     for name, s in summaries.items():
         paper = PAPER.get(name, {})
@@ -46,13 +59,15 @@ def comparison_rows(summaries: dict[str, dict[str, Any]], reference: str = "ik")
         rows.append(
             (
                 name,
+                f"{spent(s):.1f}",
+                _share(spent(s), spent_ref),
                 f"{s['energy_J']:.1f}",
+                _share(s["energy_J"], e_ref),
+                paper.get("share", "-"),
                 f"{s['energy_loss_J']:.1f}",
                 f"{s['energy_mech_J']:.1f}",
-                f"{s['energy_J'] - s['energy_potential_change_J']:.1f}",
+                f"{s['energy_potential_change_J']:+.1f}",
                 f"{s['energy_no_regen_J']:.1f}",
-                f"{100 * s['energy_J'] / e_ref:.1f} %" if e_ref else "-",
-                paper.get("share", "-"),
                 f"{s['duration_s']:.2f}",
                 paper.get("duration", "-"),
                 f"{s['rmse_m']:.2e}",

@@ -39,7 +39,7 @@ class IpoptSolver:
 
     def __init__(self, nlp: HorizonNLP, options: dict[str, Any] | None = None, own_derivatives: bool = True) -> None:
         """``own_derivatives``: hand IPOPT the NLP's :attr:`HorizonNLP.derivatives` (False: let
-        CasADi derive them itself, as before; for benchmarks/solver_configs.py)."""
+        CasADi derive them itself from f and g; for benchmarks/solver_configs.py)."""
         self.nlp = nlp
         self.own_derivatives = own_derivatives
         s = nlp.settings
@@ -49,9 +49,8 @@ class IpoptSolver:
             "tol": s.tol,
             "constr_viol_tol": s.constr_viol_tol,
             "max_iter": s.max_iter,
-            # the time caps in CPU time, not wall time: a step's result then does not depend on what
-            # else shares the cores (seen: D under 2.5x overload, one warm solve over 5 s of wall time,
-            # its cold retry, and the run ended elsewhere, E 802.8 against 638.9 J)
+            # a safety net only, far above what a step needs (a result must not depend on time), and
+            # CPU time, not wall time: what else shares the cores cannot change a result either
             "max_cpu_time": s.max_step_time,
             "mu_strategy": "adaptive",
             "bound_relax_factor": 1e-10,  # IPOPT relaxes bounds by 1e-8 by default: results then leave them

@@ -1,5 +1,5 @@
-"""Real-time iterations on a :class:`~poseopt.methods.mppo.HorizonNLP`: a few Newton steps a
-receding-horizon step instead of a converged IPOPT solve (``solver = "rti"``, the default; issue 6).
+"""Real-time iterations on a :class:`~poseopt.ocp.horizon_nlp.HorizonNLP`: a few Newton steps a
+receding-horizon step instead of a converged IPOPT solve (``solver = "rti"``, the default).
 
 Each warm step starts, as IPOPT's warm start does, from the last plan shifted by one interval,
 primal and dual, and takes at most ``rti_max_iter`` primal-dual Newton steps on the barrier
@@ -12,69 +12,31 @@ with W the exact Hessian of the Lagrangian f + lam' g, Sigma = z_l / (w - l) + z
 from the bounds' multipliers, D = eps for the equalities and (s - l_g) / z_g for the one-sided
 rows (sMPPO's s_j - s_{j-1} >= 0, with slacks s), and the fraction-to-the-boundary rule for
 the step length (no line search: the shifted plan is one interval's drift from the last optimum,
-the region where Newton's method converges).  The KKT matrix keeps one sparsity pattern for the
-whole run, so it is ordered (AMD) once and factorised by QDLDL at every iteration.  Steps with
-variables fixed by their bounds (rest at the interval boundaries after the task's end) are
-IPOPT's (the end phase, below).
+where Newton's method converges).  The KKT matrix keeps one sparsity pattern for the whole run,
+so it is ordered (AMD) once and factorised by QDLDL at every iteration; each step is refined
+against the matrix without its regularisation (the exact Newton step, so the iterates converge
+quadratically), and a bound's multiplier whose step is blocked takes its barrier value mu / s
+instead of shortening every multiplier's step.
 
-A step has converged far enough to be applied when its first interval -- the one applied --
-satisfies the constraints to ``constr_viol_tol`` (servo residual in mm, dynamics residual per
-max effort, as IPOPT's), and the plan after it to ``RTI_HORIZON_VIOL`` but for its last
-``RTI_TAIL`` intervals: those are a prediction that later steps refine (an interval gets
-N_h - 1 Newton steps before it is applied), and one Newton step leaves most there (on the
-reference up to 16 mm of servo residual, against 1e-10 in the first interval).  Measured on the
-reference (docs/performance.md): the whole horizon within 1e-2 sent 14 % of C's steps to IPOPT,
-all for the last four intervals; D's plans are off as far back as their 56th to 60th of 65
-intervals, so RTI_TAIL = 8 (against 4: D's fallbacks 173 -> 104 of 837 steps, its median step
-28 -> 19 ms, C's fallbacks 147 -> 114, the energies within 0.1 %); no check after the first
-interval let the end phase, where rest and the end of the credit change the NLP from step to
-step, drift to an ending 13 % worse.
-The intervals after those, but for the last RTI_FRESH (the two the shift keeps at the end, the
-copy it inserts before them and the copy inserted one step earlier, which have had at most one
-step of Newton steps), are held to RTI_TAIL_VIOL = 0.1: an infeasible stretch entering the
-horizon shows there first (on the 3-joint reference, in the steps before its corner P2 and at
-three other hard stretches, up to 13 mm in intervals 57 to 60 of 65, growing from the horizon's
-end inwards; at most 0.028 mm there in any accepted step of the 5-joint run), and a plan
-accepted across it leaves the loop no feasible plan to fall back on (below).
-With ``rti_dual_tol`` > 0 (C's default 1e-4; D's is 0: its runs did not drift) a step is near
-enough only once, besides, the Lagrangian's gradient grad f + J' lam - z_l + z_u is within it on
-all but the last RTI_DUAL_TAIL intervals; the Newton steps go on (up to ``rti_max_iter``) until
-it is.  Applied as soon as the constraints were met, the steps left a stationarity residual
-that moved C, step after step,
-along the rail / hexapod-x direction (which holding still costs nothing along): ``hex_x`` 3.3 cm
-off IPOPT's run at t = 15 s, the end phase entered 1.5 cm off and the whole run 1-2 % dearer;
-with the check C ends within 0.3 % of IPOPT's run (docs/performance.md).  Two things make those
-extra steps converge quadratically: each step is refined against the KKT matrix without its
-regularisation (``_step``), and a bound's multiplier whose Newton step is blocked takes its
-barrier value mu / s instead of shortening every multiplier's step (``_bound_multipliers``).
-A step not near enough is solved by IPOPT from the same warm start (``fallbacks``), and cold
-starts (the first step, retries) are always IPOPT's.
+A step is near enough to be applied when (:meth:`RealTimeIteration._applicable`):
 
-The end phase is IPOPT's too: from the step whose horizon reaches the task's end, rest is
-required (bounds fix the speeds at the interval boundaries after it) and the terminal credit
-is off, so the NLP changes from one step to the next by more than the shift; the Newton steps
-then follow a plan that is no longer near the optimum.  Seen on the short test path (3 s, the
-end phase a seventh of the run): the energy 3.4 % over IPOPT's with Newton steps there, all of
-it after t = 2.5 s.  A step whose bounds fix a variable is therefore solved by IPOPT
-(``end_phase``; with ``end_phase = "follow"``, the default, that is the end phase's first step
-only: its plan is then applied to the end, receding.py).  Where a Newton-step plan would fix
-sMPPO's end time (its tail at the path's end, ``ScaledTiming.fixes_end``), the loop has it
-converged first (``firm_up(plan, converge=True)``): a Newton step's tail is a prediction, and on
-the reference it fixed the end 1.2 s early, the run then ending elsewhere (E 356.7 against
-IPOPT's 638.2 J; with the check 638.6 J).
+- its first interval -- the one applied -- meets the constraints to ``constr_viol_tol`` (servo
+  residual in mm, dynamics per max effort, as IPOPT's);
+- the plan after it meets them to RTI_HORIZON_VIOL but for its last RTI_TAIL intervals (a
+  prediction that later steps refine: one Newton step leaves most there), and those but for the
+  last RTI_FRESH to RTI_TAIL_VIOL (an infeasible stretch entering the horizon shows there first,
+  and a plan accepted across it would leave the loop no feasible plan to fall back on);
+- with ``rti_dual_tol`` > 0, the Lagrangian's gradient grad f + J' lam - z_l + z_u is within it
+  on all but the last RTI_DUAL_TAIL intervals (a residual left there moves the robot, step after
+  step, along directions that holding still costs nothing along: C's rail / hexapod-x).
 
-When a step fails and the loop falls back on the last plan, it applies only the leading
-intervals of a Newton-step plan that meet the constraints to RTI_FALLBACK_VIOL = 1e-4 (0.1 µm of
-servo residual; ``Solution.feasible_intervals``): the rest is a prediction off the path (falling
-back on whole plans left the 3-joint reference's path by up to 3.7 mm).  And first the loop has
-the plan firmed up (``firm_up``): IPOPT converges the NLP of the last Newton step, or of one of
-the steps before it, with the intervals applied since held, for a plan feasible to the horizon's
-end, as an IPOPT run would have.  On the 3-joint reference's corner P2 (64 steps without a
-feasible plan) the last step's NLP was already infeasible -- its infeasible part in the
-fresh intervals -- and the one before it gave the plan; the run then matches IPOPT's to 0.13 %
-in energy at every time up to the end phase, the corner included (one unconverged step, as in
-IPOPT's run).  Before these rules the same run spent 125 J more at the corner (the fallback ran
-out of feasible intervals five steps early, unconverged iterates applied).
+A step not near enough is solved by IPOPT from the same warm start (``fallbacks``); cold starts
+(the first step, retries) and steps with variables fixed by their bounds (the end phase: rest
+at the interval boundaries, where the NLP changes by more than the shift from step to step) are
+IPOPT's too.  A Newton-step plan is converged by IPOPT (:meth:`RealTimeIteration.firm_up`) before
+the loop falls back on it -- a fallback then applies a plan feasible to the horizon's end, not
+only its leading ``feasible_intervals`` (those within RTI_FALLBACK_VIOL) -- and before its tail
+may fix sMPPO's end time, which a Newton step's predicted tail would fix too early.
 """
 
 from __future__ import annotations
@@ -249,8 +211,7 @@ class RealTimeIteration:
         last step (so that its first interval is the one applied there; ``feasible_intervals``
         N - j for the j-th step back).  None if ``plan`` is not the last Newton-step plan, is
         feasible throughout already (unless ``converge``: a plan feasible throughout whose tail is
-        to decide something, see ``receding``), or IPOPT converges on none of them.  Measured on
-        the 3-joint reference's corner P2 (64 steps without a feasible plan, docs/performance.md)."""
+        to decide something, see ``mpc/loop.py``), or IPOPT converges on none of them."""
         history = self._history
         if (
             not history
@@ -298,7 +259,7 @@ class RealTimeIteration:
         it is the exact Newton step.  Without the refinement the regularisation (1e-8 on both
         diagonals, which QDLDL's pivot-free LDL' needs) left residuals of up to 8 % of the
         right-hand side on the reference's warm steps, and the iterates converged linearly, at a
-        rate of ~0.1, instead of quadratically (docs/performance.md)."""
+        rate of ~0.1, instead of quadratically."""
         if not self._factorise(hess, jac, sigma, diag_g, data):
             return None
         step = self._factor.solve(rhs)
@@ -345,11 +306,8 @@ class RealTimeIteration:
         per = self.nlp.constraints_per_interval
         applied, planned = violation[:per], violation[: max(per, len(violation) - RTI_TAIL * per)]
         tail = violation[: max(per, len(violation) - RTI_FRESH * per)]
-        return bool(
-            applied.max() <= self.nlp.settings.constr_viol_tol
-            and planned.max() <= RTI_HORIZON_VIOL
-            and tail.max() <= RTI_TAIL_VIOL
-        )
+        limits = (self.nlp.settings.constr_viol_tol, RTI_HORIZON_VIOL, RTI_TAIL_VIOL)
+        return all(part.max() <= limit for part, limit in zip((applied, planned, tail), limits, strict=True))
 
     def _applicable(self, violation: np.ndarray) -> bool:
         """Near enough (:meth:`_near`) and, with ``rti_dual_tol``, stationary enough: the last
@@ -408,8 +366,8 @@ class RealTimeIteration:
             self.steps.append(float(np.abs(alpha * dw).max()))
             lam = lam + alpha * dlam
             s_l, s_u = np.where(has_l, w - lbx, 1.0), np.where(has_u, ubx - w, 1.0)
-            # (not one step length for all multipliers: a bound left behind took them all to 0.4-0.7
-            # of a step for 8 iterations, its multiplier falling by half each, docs/performance.md)
+            # (not one step length for all multipliers: a bound left behind would hold them all to
+            # a fraction of a step for many iterations, its multiplier falling by half each)
             z_l, z_u = _bound_multipliers(z_l, dz_l, s_l, has_l, mu), _bound_multipliers(z_u, dz_u, s_u, has_u, mu)
             if dual_tol:  # the constraints and the Lagrangian's gradient at the new iterate
                 grad_new, g = self._stationarity(w, p, lam)
