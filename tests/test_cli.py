@@ -232,8 +232,9 @@ def test_paper_formulation_warns_that_it_never_comes_to_rest(short_scenario, tmp
     assert summary["formulation"] == "paper"
 
 
-def test_shipped_example_scenario_validates(capsys):
-    example = Path(__file__).resolve().parents[1] / "examples" / "short_l.toml"
+@pytest.mark.parametrize("name", ["short_l", "rectangle_cyclic"])
+def test_shipped_example_scenarios_validate(name, capsys):
+    example = Path(__file__).resolve().parents[1] / "examples" / f"{name}.toml"
     assert main(["validate", str(example)]) == 0
     assert "every path point within reach" in capsys.readouterr().out
 
