@@ -136,6 +136,18 @@ def energy_ik(
     the nullspace motion also holds every joint off its limits against the primary task.
 
     k0 = 0 leaves only the M-weighted IK (minimum kinetic energy motion, eq. 4.14).
+
+    Args:
+        robot: the robot (B runs on the one without the additional kinematics).
+        path: p(s) [m]; timing: s(t), sampled every ``settings.dt`` [s]; its motion envelope
+            scales the nullspace motion.
+        q0: the start pose, on p(0).
+        settings: the gains (k0 [1/s], speed_fraction, accel_time [s], range_margin), step size,
+            tolerance [m] and iterations per sample.
+        method: the name the trajectory carries.
+
+    Returns:
+        As :func:`~poseopt.ik.pseudo_inverse.pseudo_inverse_ik`, with the gains in ``info``.
     """
     started = time.perf_counter()
     t = time_grid(timing.duration, settings.dt)

@@ -27,7 +27,19 @@ from poseopt.trajectory import Trajectory
 def pseudo_inverse_ik(
     robot: Robot, path: ReferencePath, timing: TimingLaw, q0: np.ndarray, settings: IKSettings, method: str = "ik"
 ) -> Trajectory:
-    """Method A: iterative pseudo-inverse IK with W = I (eq. 4.4) along the timing law."""
+    """Method A: iterative pseudo-inverse IK with W = I (eq. 4.4) along the timing law.
+
+    Args:
+        robot: the robot (A runs on the one without the additional kinematics).
+        path: p(s) [m]; timing: s(t), whose duration the samples cover every ``settings.dt`` [s].
+        q0: the start pose, on p(0).
+        settings: step size, tolerance [m] and iterations per sample.
+        method: the name the trajectory carries.
+
+    Returns:
+        The sampled trajectory (q, finite-difference qd and qdd, inverse-dynamics tau); status
+        "degraded" where a sample did not converge, "interrupted" on Ctrl-C (the samples done).
+    """
     started = time.perf_counter()
     t = time_grid(timing.duration, settings.dt)
     s, sd, _ = timing.evaluate(t)

@@ -47,7 +47,22 @@ def mppo(
     settings: MPPOSettings,
     method: str = "mppo",
 ) -> CollocationTrajectory:
-    """Method C from the pose ``q0`` at rest, along ``timing``; rows at t_0 and every collocation point."""
+    """Method C from the pose ``q0`` at rest, along ``timing`` (``mpc/loop.py``).
+
+    Args:
+        robot, drives: the robot with all its joints (or without its additional ones) and their drives.
+        path: p(s) [m]; timing: the timing law s(t) the TCP follows.
+        q0: the start pose, on p(0).
+        settings: the horizon NLP's, the solver's and the loop's settings.
+        method: the name the trajectory carries.
+
+    Returns:
+        Rows at t = 0 and every collocation point of the applied intervals, with their
+        polynomials; its ``info`` the run's record for the summary (status, steps, solver counts).
+
+    Raises:
+        SolverError: not even the first step could be applied.
+    """
     started = time.perf_counter()
     nlp = build_horizon_nlp(robot, drives, settings)
     task = FixedTiming(nlp, path, timing, end_pose=q0 if settings.cyclic else None)

@@ -25,7 +25,22 @@ def smppo(
     settings: SMPPOSettings,
     method: str = "smppo",
 ) -> CollocationTrajectory:
-    """Method D: receding-horizon sMPPO; the duration is part of the result."""
+    """Method D: receding-horizon sMPPO from the pose ``q0`` at rest (``mpc/scaled_timing.py``).
+
+    Args:
+        robot, drives: the robot with all its joints and their drives.
+        path: p(s) [m]; the timing law is the result's (its feed within the settings' limits).
+        q0: the start pose, on p(0).
+        settings: MPPO's settings and the time scaling's.
+        method: the name the trajectory carries.
+
+    Returns:
+        As :func:`~poseopt.methods.mppo.mppo`, with s and sd from the collocated path states;
+        the duration is part of the result (``duration_s``, ``path_end_s``).
+
+    Raises:
+        SolverError: not even the first step could be applied.
+    """
     started = time.perf_counter()
     nlp = build_horizon_nlp(robot, drives, settings, path)
     x0 = np.concatenate([q0, np.zeros(robot.n), [0.0, 0.0]])
