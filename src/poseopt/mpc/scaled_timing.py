@@ -148,24 +148,20 @@ class ScaledTiming:
         n = self.nlp.n
         return float(np.max(2.0 * np.abs(x[:n] - self.end_pose) / self.nlp.robot.max_speed))
 
-    def _arrives(self, x: np.ndarray, plan: np.ndarray | None) -> bool:
-        """The plan at the path's end (and so its TCP at rest) for the last quarter of its horizon,
-        or the robot within NEAR_END of it and the plan there by its end, or the path done."""
+    def fixes_end(self, x: np.ndarray, plan: np.ndarray | None) -> bool:
+        """Whether :meth:`step` fixes the end time at this step (False once it is fixed): the plan
+        at the path's end (and so its TCP at rest) for the last quarter of its horizon, so that rest
+        can be required from the horizon's end on without asking for a sudden stop; or the robot
+        within NEAR_END of it and the plan there by its end; or the path done (with ``cyclic`` the
+        path's end is then due, and rest in the start pose :meth:`_way_back` later).  A plan's tail
+        is what decides it, so the loop has a real-time iteration's plan converged first."""
+        if self.rest_from is not None:  # (fixed already)
+            return False
         nlp, length = self.nlp, self.path.length
         s_plan = self._plan_s(x, plan)
         settled = s_plan[-max(1, nlp.N // 4) :] >= length - ARRIVE_TOL
         nearly = x[self.i_s] >= length - NEAR_END and s_plan[-1] >= length - ARRIVE_TOL  # the last millimetre
         return bool(settled.all()) or nearly or x[self.i_s] >= length - END_TOL
-
-    def fixes_end(self, x: np.ndarray, plan: np.ndarray | None) -> bool:
-        """Whether :meth:`step` fixes the end time at this step (False once it is fixed): the plan
-        arrives (:meth:`_arrives`), so that rest can be required from the horizon's end on without
-        asking for a sudden stop (with ``cyclic`` rest in the start pose, after the way back: the
-        end time then lies :meth:`_way_back` later).  A plan's tail is what decides it, so the loop
-        has a real-time iteration's plan converged first."""
-        if self.rest_from is not None:  # (fixed already)
-            return False
-        return self._arrives(x, plan)
 
     def ends_within(self, t0: float) -> bool:
         """The end -- the path done, at rest -- required within the horizon from t0 (with ``cyclic``
