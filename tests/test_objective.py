@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import SHORT_PATH
 
 import poseopt
 from poseopt.feasibility import start_pose
@@ -55,7 +56,7 @@ def test_cyclic_needs_a_closed_path(tmp_path, capsys):
 @pytest.fixture(scope="module")
 def short(tmp_path_factory):
     folder = tmp_path_factory.mktemp("robust")
-    (folder / "p.csv").write_text("x,y\n1.40,0.70\n1.55,0.70\n1.70,0.70\n1.70,0.85\n1.70,1.00\n")
+    (folder / "p.csv").write_text(SHORT_PATH)
     (folder / "s.toml").write_text(
         'base = "paper"\n[path]\nwaypoints = "p.csv"\n[timing]\nduration = 3.0\nramp = 0.5\n'
         "[methods.mppo]\nhorizon = 8\nh = 0.05\ndegree = 3\n"
