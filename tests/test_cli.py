@@ -83,7 +83,10 @@ def test_the_folders_scenario_toml_reproduces_the_result(short_scenario, tmp_pat
     first, again = tmp_path / "first", tmp_path / "again"
     assert main(["run", str(short_scenario), "--method", "energy-ik", "--out", str(first)]) == 0
     data = tomllib.loads((first / "scenario.toml").read_text())
-    assert data["path"] == {"waypoints": "short.csv"} and (first / "short.csv").read_text() == SHORT_PATH
+    assert (
+        data["path"] == {"waypoints": "short.csv", "blend_tolerance": 0.0, "corner_angle": 20.0}
+        and (first / "short.csv").read_text() == SHORT_PATH
+    )
     assert data["methods"]["mppo"]["objective"] == "spent" and "end_phase_margin" in data["methods"]["mppo"]
     assert data["timing"] == {"law": "ramped", "duration": 4.0, "ramp": 0.5}
     original, reloaded = load_scenario(short_scenario), load_scenario(first / "scenario.toml")

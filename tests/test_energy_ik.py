@@ -198,3 +198,10 @@ def test_the_nullspace_motion_starts_and_ends_at_rest(short_scenario):
     floor = max(np.abs(a.trajectory.qd[[0, -1]]).max(), 1e-6)
     assert np.abs(b.trajectory.qd[[0, -1]]).max() <= 2 * floor
     assert np.abs(b.trajectory.qd).max() > 100 * floor  # (and it does move in between)
+
+
+def test_b_holds_every_effort_limit_on_the_blended_reference(coarse):
+    """B too (A's test: test_ik.py): no range, speed or effort limit exceeded on the reference."""
+    _, _, b = coarse
+    assert not b.evaluation.limit_violations
+    assert (np.abs(b.trajectory.tau).max(axis=0) / b.robot.max_effort).max() < 0.7

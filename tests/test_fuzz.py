@@ -161,9 +161,14 @@ def test_path_needing_more_hexapod_travel_than_it_has(tmp_path, paper, capsys):
 
 def test_corner_acceleration_beyond_the_hexapod_is_warned(tmp_path, paper, capsys):
     """Newton for the 30 kg platform alone: at the feed v the TCP needs m (v^2 |p''(s)| + g) of hex_y
-    at the sharpest spline corner; the reference asks 3x its 3000 N, a 4.5x slower feed does not."""
+    at the sharpest spline corner; the unblended reference asks 3x its 3000 N, a 4.5x slower feed
+    does not, nor does the reference with its corners blended (2 mm)."""
     assert main(["validate", "paper"]) == 0
+    assert "demands" not in capsys.readouterr().err and tcp_acceleration_warning(paper, paper.robot) == ""
+    (tmp_path / "sharp.toml").write_text('base = "paper"\n[path]\nreference = "iso9283"\nblend_tolerance = 0\n')
+    assert main(["validate", str(tmp_path / "sharp.toml")]) == 0
     err = capsys.readouterr().err
+    paper = poseopt.load_scenario(tmp_path / "sharp.toml")
     s = np.linspace(5.68, 5.69, 20001)
     kappa = np.linalg.norm(paper.path.curvature_vector(s), axis=1).max()
     demand = paper.timing.feed**2 * kappa

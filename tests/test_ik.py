@@ -78,3 +78,11 @@ def test_step_size_alpha_still_converges(paper):
     r = poseopt.run(short, "ik")
     assert r.evaluation.error.max() < 1e-6
     assert r.trajectory.info["ik_iterations"]["median"] > 5  # a damped step needs more iterations
+
+
+def test_a_holds_every_effort_limit_on_the_blended_reference(result_a):
+    """The reference's corners blended within 2 mm make the task physical: A's torques (inverse
+    dynamics at every sample) stay within every joint's effort limit, with margin."""
+    tau = result_a.robot.inverse_dynamics(result_a.trajectory.q, result_a.trajectory.qd, result_a.trajectory.qdd)
+    ratio = np.abs(np.asarray(tau)).max(axis=0) / result_a.robot.max_effort
+    assert ratio.max() < 0.7 and not result_a.evaluation.limit_violations

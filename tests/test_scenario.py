@@ -344,13 +344,16 @@ def test_the_docs_list_every_setting_as_it_is_declared():
     ``poseopt.config.settings.settings_table`` where this fails."""
     from poseopt.config.loader import REGISTRIES
     from poseopt.config.settings import EnergyIKSettings, IKSettings, MPPOSettings, SMPPOSettings, settings_table
-    from poseopt.path.sources import ISO9283Options
-    from poseopt.path.timing import RampedOptions
+    from poseopt.path.sources import ISO9283Options, ProgramOptions, WaypointOptions
+    from poseopt.path.timing import FeedOptions, RampedOptions
 
     text = (Path(__file__).resolve().parents[1] / "docs" / "scenarios.md").read_text()
     tables = [
         settings_table(ISO9283Options),
+        settings_table(WaypointOptions),
+        settings_table(ProgramOptions),
         settings_table(RampedOptions),
+        settings_table(FeedOptions),
         settings_table(IKSettings),
         settings_table(EnergyIKSettings),
         settings_table(MPPOSettings, registries=REGISTRIES),

@@ -16,6 +16,7 @@ from poseopt.config.loader import load_scenario
 from poseopt.errors import PoseoptError, SolverError
 from poseopt.feasibility import check_reachable, check_speed, tcp_acceleration_warning
 from poseopt.methods.registry import METHODS
+from poseopt.path.describe import describe_path, describe_timing
 from poseopt.report.figures import write_figures
 from poseopt.report.files import read_result, write_atomic, write_result
 from poseopt.report.html import write_html_report
@@ -155,7 +156,11 @@ def _interrupted_after(method: str, summary: dict, folder: Path) -> int:
 
 
 def _warn_path(scenario, methods) -> None:
-    """The task's own limits, said once before solving (see feasibility.tcp_acceleration_warning)."""
+    """The task's own limits, said once before solving (see feasibility.tcp_acceleration_warning),
+    and what reading the path left out (M/S/T words, moves along Z)."""
+    layout = scenario.path.layout
+    for note in layout.notes if layout is not None else ():
+        print(f"warning: {scenario.path.source}: {note}", file=sys.stderr)
     if any(METHODS[m].robot == "full" and METHODS[m].timing == "reference" for m in methods):
         text = tcp_acceleration_warning(scenario, scenario.robot)
         if text:
@@ -340,11 +345,9 @@ def _validate(args: argparse.Namespace) -> int:
         check_reachable(scenario, robot)  # the start pose first, then every path point
     _warn_path(scenario, list(METHODS))
     joints = " and ".join(f"{r.n}-joint" for r in robots)
-    print(
-        f"{scenario.source}: ok: {len(scenario.path.waypoints)} waypoints, path {scenario.path.length:.3f} m, "
-        f"{scenario.timing.duration:g} s (feed {scenario.timing.feed:.3g} m/s); every path point within reach of the "
-        f"{joints} robot"
-    )
+    print(f"{scenario.source}: ok: {describe_path(scenario.path)}")
+    print(f"  timing: {describe_timing(scenario.timing, scenario.timing_spec['law'])}")
+    print(f"  every path point within reach of the {joints} robot")
     return 0
 
 

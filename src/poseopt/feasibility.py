@@ -151,12 +151,18 @@ def check_speed(scenario: Scenario, robot: Robot) -> None:
     if len(over):
         i = int(over[0])
         p = scenario.path.position(s[i])
-        t_min = scenario.path.length / v_max + timing.ramp
+        if hasattr(timing, "ramp") and not hasattr(timing, "zone_limits"):  # the ramped law: its duration
+            t_min = scenario.path.length / v_max + timing.ramp
+            field, fix = (
+                "timing.duration",
+                f"duration must be >= {t_min:.3g} s for this {scenario.path.length:.3g} m path",
+            )
+        else:
+            field, fix = "timing", f"lower the program's feeds (or rapid_feed) to at most {v_max:.3g} m/s"
         raise FeasibilityError(
-            f"{scenario.source}: timing.duration: the timing law moves the TCP at {timing.feed:.3g} m/s, faster "
+            f"{scenario.source}: {field}: the timing law moves the TCP at {sd[i]:.3g} m/s, faster "
             f"than the {robot.n}-joint robot's joint speed limits allow in any pose ({v_max:.3g} m/s), first at "
-            f"t = {t[i]:.3f} s, s = {s[i]:.3f} m, ({p[0]:.4f}, {p[1]:.4f}) m: duration must be >= {t_min:.3g} s "
-            f"for this {scenario.path.length:.3g} m path"
+            f"t = {t[i]:.3f} s, s = {s[i]:.3f} m, ({p[0]:.4f}, {p[1]:.4f}) m: {fix}"
         )
 
 
@@ -165,10 +171,10 @@ def tcp_acceleration_warning(scenario: Scenario, robot: Robot) -> str:
 
     Where the chain ends in world-frame prismatic joints (the XY hexapod) and the only body they
     carry is a point mass at the TCP (the platform), Newton's law for that mass alone is exact:
-    tau_i = m * a_i' (p_tcp'' + g e_y) for each such joint, in every pose.  At the constant feed v
-    the path demands p'' = v^2 p''(s), so |tau_i| <= max_effort_i bounds the curvature the TCP can
-    follow.  Not an error: the collocation methods meet the path at their collocation points
-    only, and the reference path's spline corners break this bound (see docs/reliability.md).
+    tau_i = m * a_i' (p_tcp'' + g e_y) for each such joint, in every pose.  The timing law demands
+    p'' = sd^2 p_ss(s) + sdd p_s(s), so |tau_i| <= max_effort_i bounds the curvature the TCP can
+    follow at its feed.  Not an error: the collocation methods meet the path at their collocation
+    points only, and sharp corners (blend_tolerance = 0) break this bound (see docs/reliability.md).
     """
     chain, moving = scenario.chain, set(robot.names)
     tail = []
@@ -184,9 +190,11 @@ def tcp_acceleration_warning(scenario: Scenario, robot: Robot) -> str:
     if not offsets_zero or not carried or any(b.joint != tail[-1].name or tuple(b.com) != (0.0, 0.0) for b in carried):
         return ""
     mass = sum(b.mass for b in carried)
-    path, feed = scenario.path, scenario.timing.feed
-    s = np.linspace(0.0, path.length, int(np.ceil(path.length / 1e-5)) + 1)  # 10 um: the corners are ~0.1 mm
-    accel = feed**2 * path.curvature_vector(s)
+    path, timing = scenario.path, scenario.timing
+    # every 10 um of path at the highest feed (unblended spline corners are ~0.1 mm)
+    t = np.linspace(0.0, timing.duration, int(np.ceil(timing.duration * timing.feed / 1e-5)) + 1)
+    s, sd, sdd = timing.evaluate(t)
+    accel = sd[:, None] ** 2 * path.curvature_vector(s) + sdd[:, None] * path.tangent(s)  # p'' = sd^2 p_ss + sdd p_s
     worst = (0.0, 0, tail[0])
     for joint in tail:
         axis = np.asarray(joint.axis, float)
@@ -200,7 +208,7 @@ def tcp_acceleration_warning(scenario: Scenario, robot: Robot) -> str:
     radius = 1e3 / max(np.linalg.norm(path.curvature_vector(s[i])), 1e-300)
     return (
         f"the path demands {np.linalg.norm(accel[i]):.0f} m/s^2 at the TCP at s = {s[i]:.3f} m (radius {radius:.2f} mm "
-        f"at the feed {feed:.3g} m/s): {ratio:.1f} x what {joint.name}'s {joint.max_effort:g} N give the "
+        f"at the feed {sd[i]:.3g} m/s): {ratio:.1f} x what {joint.name}'s {joint.max_effort:g} N give the "
         f"{mass:g} kg it carries, so no motion follows the path exactly there; the collocation methods meet "
         f"it at their collocation points only (see max_error_dense_m)"
     )

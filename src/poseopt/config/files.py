@@ -92,16 +92,21 @@ def load_chain(ref: str, seen: tuple[str, ...] = ()) -> tuple[dict, Origin]:
 
 def merge(into: dict, over: dict) -> None:
     """Deep-merge ``over`` into ``into``: tables merge key by key, other values replace.  A path
-    source set in ``over`` replaces the base's (its key and the options only it reads)."""
+    source set in ``over`` that differs from the base's replaces the whole ``[path]`` table (the
+    base's options were for its source: a G-code part gets its own default blend tolerance, not
+    the reference's); a G-code program also drops the base's ``[timing]`` (its default law is the
+    program's own feed, not the base's 45 s), and another ``[timing] law`` drops the base's options
+    of its law."""
     if isinstance(over.get("path"), dict) and isinstance(into.get("path"), dict):
-        chosen = [s for s in PATH_SOURCES.values() if s.key in over["path"]]
-        if chosen:
-            keep = {name for s in chosen for name in s.options.__dataclass_fields__}
-            for source in PATH_SOURCES.values():
-                if source not in chosen:
-                    for key in (source.key, *source.options.__dataclass_fields__):
-                        if key not in keep:
-                            into["path"].pop(key, None)
+        chosen = {s.key for s in PATH_SOURCES.values() if s.key in over["path"]}
+        if chosen and chosen != {s.key for s in PATH_SOURCES.values() if s.key in into["path"]}:
+            into["path"].clear()  # another source: the base's options were its source's
+            if "gcode" in chosen:  # a program brings its own feeds: the base's timing law was for its path
+                into.pop("timing", None)
+    timing, base_timing = over.get("timing"), into.get("timing")
+    if isinstance(timing, dict) and isinstance(base_timing, dict) and "law" in timing:
+        if timing["law"] != base_timing.get("law", "ramped"):
+            base_timing.clear()  # another timing law: the base's keys were the options of its own
     for key, value in over.items():
         if isinstance(value, dict) and isinstance(into.get(key), dict):
             merge(into[key], value)

@@ -50,7 +50,7 @@ def _validate(data: dict, origin: Origin, label: str) -> Scenario:
     chain = _chain(top.table("robot"))
     drives = _drives(top.table("drives"), chain)
     path, path_spec = _path(top.table("path"))
-    timing, timing_spec = _timing(top.table("timing"), path)
+    timing, timing_spec = _timing(top.table("timing", required=False), path)
     start = _start(top.table("start", required=False), chain)
     methods = top.table("methods", required=False)
     duration = {"le": timing.duration}  # a sample time longer than the task samples nothing
@@ -233,13 +233,14 @@ def _path(table: Table) -> tuple[ReferencePath, dict[str, Any]]:
 
 def _timing(table: Table, path: ReferencePath) -> tuple[TimingLaw, dict[str, Any]]:
     """The timing law ``[timing] law`` selects (``path/timing.py``, default "ramped"), with its options."""
-    law = table.string("law", "ramped", choices=tuple(TIMING_LAWS))
+    default = "feed" if path.layout is not None and path.layout.kind == "gcode" else "ramped"
+    law = table.string("law", default, choices=tuple(TIMING_LAWS))
     options = read_settings(TIMING_LAWS[law], table)
-    problem = options.problem() if hasattr(options, "problem") else None
+    problem = options.problem(path) if hasattr(options, "problem") else None
     if problem is not None:
         table.fail(*problem)
     table.done()
-    return options.build(path.length), {"law": law, **dataclasses.asdict(options)}
+    return options.build(path), {"law": law, **dataclasses.asdict(options)}
 
 
 def _start(table: Table, chain: ChainSpec) -> dict[str, float]:

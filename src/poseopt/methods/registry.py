@@ -20,6 +20,8 @@ from poseopt.methods.mppo import mppo
 from poseopt.methods.offline import mppo_offline
 from poseopt.methods.smppo import smppo
 from poseopt.model.robot import Robot
+from poseopt.path.contour import ProgramFeed
+from poseopt.path.timing import FeedOptions
 from poseopt.trajectory import Trajectory
 
 Solve = Callable[[Scenario, Robot, np.ndarray], Trajectory]  # (scenario, robot, start pose) -> trajectory
@@ -63,10 +65,23 @@ METHODS: dict[str, MethodSpec] = {
         "smppo",
         "D: sMPPO",
         "full",
-        lambda sc, robot, q0: smppo(robot, sc.drives_for(robot), sc.path, q0, sc.smppo, method="smppo"),
+        lambda sc, robot, q0: smppo(
+            robot, sc.drives_for(robot), sc.path, q0, sc.smppo, method="smppo", program_feed=program_feed(sc)
+        ),
         timing="optimised",
         receding=True,
     ),
 }
+
+
+def program_feed(scenario) -> ProgramFeed | None:
+    """The program's F(s) that bounds D's feed, where the path programs feeds (G0 at the timing
+    law's ``rapid_feed``, or its default under another law)."""
+    layout = scenario.path.layout
+    if layout is None:
+        return None
+    rapid = scenario.timing_spec.get("rapid_feed", FeedOptions.rapid_feed)
+    return ProgramFeed.of(layout, rapid)
+
 
 __all__ = ["METHODS", "MethodSpec"]

@@ -13,6 +13,7 @@ from poseopt.model.drives import DriveModel
 from poseopt.model.robot import Robot
 from poseopt.mpc.scaled_timing import ScaledTiming
 from poseopt.ocp.transcription import build_horizon_nlp
+from poseopt.path.contour import ProgramFeed
 from poseopt.path.spline import ReferencePath
 from poseopt.trajectory import CollocationTrajectory
 
@@ -24,6 +25,7 @@ def smppo(
     q0: np.ndarray,
     settings: SMPPOSettings,
     method: str = "smppo",
+    program_feed: ProgramFeed | None = None,
 ) -> CollocationTrajectory:
     """Method D: receding-horizon sMPPO from the pose ``q0`` at rest (``mpc/scaled_timing.py``).
 
@@ -33,6 +35,7 @@ def smppo(
         q0: the start pose, on p(0).
         settings: MPPO's settings and the time scaling's.
         method: the name the trajectory carries.
+        program_feed: the program's feed F(s) where the path has one (G-code): sd stays below it.
 
     Returns:
         As :func:`~poseopt.methods.mppo.mppo`, with s and sd from the collocated path states;
@@ -44,7 +47,7 @@ def smppo(
     started = time.perf_counter()
     nlp = build_horizon_nlp(robot, drives, settings, path)
     x0 = np.concatenate([q0, np.zeros(robot.n), [0.0, 0.0]])
-    task = ScaledTiming(nlp, path, settings, end_pose=q0 if settings.cyclic else None)
+    task = ScaledTiming(nlp, path, settings, end_pose=q0 if settings.cyclic else None, program_feed=program_feed)
     run = receding(nlp, task, x0, method)
     trajectory = assemble(nlp, run, None, None, method, time.perf_counter() - started)
     trajectory.info.update(
@@ -56,6 +59,10 @@ def smppo(
             "feed_max_reached_m_s": float(trajectory.sd.max()),
         }
     )
+    if program_feed is not None:  # how far the feed went above the program's (by the bounds' look-ahead)
+        over = trajectory.sd - program_feed.at(trajectory.s)
+        trajectory.info["feed_limit"] = "program"
+        trajectory.info["program_feed_exceeded_m_s"] = float(max(over.max(), 0.0))
     return trajectory
 
 

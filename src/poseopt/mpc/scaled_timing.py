@@ -43,6 +43,7 @@ from poseopt.config.settings import SMPPOSettings
 from poseopt.ik.common import IKTerms
 from poseopt.mpc.guesses import extend_last_interval, holding_torques, ik_states
 from poseopt.mpc.task import interval_energy
+from poseopt.path.contour import ProgramFeed
 from poseopt.path.spline import ReferencePath
 
 if TYPE_CHECKING:
@@ -60,6 +61,7 @@ PATH_SLACK = (
     1e-3  # [m] s <= L + this where s = L follows from the collocation equations (the path holds its end point beyond L)
 )
 STALL_FEED = 1e-3  # [m/s] a feed below this for stall_time seconds, short of the end, is a stall
+PROGRAM_LOOKAHEAD = 2  # intervals at feed_max: how far either side of a point its programmed-feed bound looks
 MIN_TRAVEL = 0.05  # [m] the loss per metre so far counts from this much path on
 
 
@@ -67,9 +69,15 @@ class ScaledTiming:
     """What the receding-horizon loop needs to know about a task whose timing law is optimised."""
 
     def __init__(
-        self, nlp: HorizonNLP, path: ReferencePath, settings: SMPPOSettings, end_pose: np.ndarray | None = None
+        self,
+        nlp: HorizonNLP,
+        path: ReferencePath,
+        settings: SMPPOSettings,
+        end_pose: np.ndarray | None = None,
+        program_feed: ProgramFeed | None = None,
     ) -> None:
         self.nlp, self.path, self.settings = nlp, path, settings
+        self.program_feed = program_feed  # the program's F(s): sd stays below it (and below feed_max)
         self.end_pose = end_pose  # cyclic: the pose the task ends in, at rest
         self.max_steps = int(np.ceil(settings.max_duration / settings.h - 1e-9))
         self.i_s = 2 * nlp.n  # index of s in the state; sd follows it
@@ -124,9 +132,24 @@ class ScaledTiming:
             return_time=self._return_time(t0),
         )
         lbx, ubx = nlp.bounds(t0, rest_from, self.end_pose)
+        if self.program_feed is not None:
+            ubx = self._below_program_feed(ubx, x, plan)
         if self.rest_from is not None or self.done_from is not None:
             lbx, ubx = self._at_the_end(lbx, ubx, t0)
         return p, lbx, ubx
+
+    def _below_program_feed(self, ubx: np.ndarray, x: np.ndarray, plan: np.ndarray | None) -> np.ndarray:
+        """sd <= the program's lowest F within PROGRAM_LOOKAHEAD intervals at the highest feed of
+        where the plan (shifted) puts each collocation point: a bound per point that the plan's
+        s decides, so that D keeps each block's F within what a step moves the plan (checked in
+        the result: ``program_feed_exceeded_m_s``)."""
+        nlp, settings = self.nlp, self.settings
+        hi, hi_u = nlp.unpack(ubx)
+        s = nlp.unpack(plan)[0][:, :, self.i_s] if plan is not None else np.full((nlp.N, nlp.d), x[self.i_s])
+        reach = PROGRAM_LOOKAHEAD * settings.h * settings.feed_max
+        cap = self.program_feed.lowest(s - reach, s + reach)
+        hi[:, :, self.i_s + 1] = np.minimum(hi[:, :, self.i_s + 1], cap)
+        return nlp.pack(hi, hi_u)
 
     def _plan_s(self, x: np.ndarray, plan: np.ndarray | None) -> np.ndarray:
         """(N,) s at the ends of the (shifted) plan's intervals; without a plan, where s is now."""
@@ -213,7 +236,11 @@ class ScaledTiming:
     def cold_guess(self, terms: IKTerms, x: np.ndarray, t0: float) -> np.ndarray:
         """IK along the path at a constant feed from the current s (half the highest feed from rest)."""
         nlp, settings, length = self.nlp, self.settings, self.path.length
-        feed = float(np.clip(x[self.i_s + 1], 0.5 * settings.feed_max, settings.feed_max))
+        top = settings.feed_max
+        if self.program_feed is not None:
+            ahead = np.array([x[self.i_s] + nlp.N * settings.h * top])  # the horizon's stretch at most
+            top = min(top, float(self.program_feed.lowest(np.array([x[self.i_s]]), ahead)[0]))
+        feed = float(np.clip(x[self.i_s + 1], 0.5 * top, top))
         times = nlp.collocation_times(t0)
         s = np.minimum(length, x[self.i_s] + feed * (times - t0))
         sd = np.where(s < length, feed, 0.0)

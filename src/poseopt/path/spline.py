@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -36,6 +37,7 @@ class ReferencePath:
     spline: BSpline  # p(s), values of the waypoints' dimension
     waypoint_s: np.ndarray  # arc length at each waypoint [m]
     source: str = field(default="")
+    layout: Any = field(default=None, compare=False)  # the PathLayout of a programmed contour (path/contour.py)
 
     @classmethod
     def from_waypoints(cls, waypoints: np.ndarray, speed_tol: float = 2e-4, source: str = "") -> ReferencePath:
@@ -62,6 +64,17 @@ class ReferencePath:
                 break
             parts[bad] *= 2
         return cls(waypoints=pts, spline=by_arc, waypoint_s=s_way, source=source)
+
+    @classmethod
+    def from_samples(cls, s: np.ndarray, points: np.ndarray, source: str = "", layout: Any = None) -> ReferencePath:
+        """A cubic B-spline through points sampled at known arc lengths s (exact geometry)."""
+        return cls(
+            waypoints=np.asarray(points, float),
+            spline=make_interp_spline(s, points, k=3),
+            waypoint_s=np.asarray(s, float),
+            source=source,
+            layout=layout,
+        )
 
     @property
     def length(self) -> float:

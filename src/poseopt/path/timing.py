@@ -13,6 +13,7 @@ from typing import Protocol
 import numpy as np
 
 from poseopt.config.settings import setting
+from poseopt.errors import ScenarioError
 
 
 class TimingLaw(Protocol):
@@ -94,16 +95,50 @@ class RampedOptions:
     duration: float = setting(unit="s", gt=0.0, doc="total duration, ramps included")
     ramp: float = setting(1.0, "s", gt=0.0, doc="each quintic ramp")
 
-    def problem(self) -> tuple[str, str] | None:
+    def problem(self, path=None) -> tuple[str, str] | None:
         """(field, message) if the options do not fit together, else None."""
         if self.duration < 2 * self.ramp:
             return "duration", f"must be >= 2 ramps = {2 * self.ramp:g} s, got {self.duration:g}"
         return None
 
-    def build(self, length: float) -> RampedFeed:
-        return RampedFeed(length=length, duration=self.duration, ramp=self.ramp)
+    def build(self, path) -> RampedFeed:
+        return RampedFeed(length=path.length, duration=self.duration, ramp=self.ramp)
 
 
-TIMING_LAWS: dict[str, type] = {"ramped": RampedOptions}  # [timing] law -> its options class
+@dataclass(frozen=True)
+class FeedOptions:
+    """``[timing] law = "feed"``: the program's feeds, slowed by curvature, jerk-limited (path/feed.py)."""
 
-__all__ = ["TIMING_LAWS", "RampedFeed", "RampedOptions", "TimingLaw"]
+    max_acceleration: float = setting(1.0, "m/s^2", gt=0.0, doc="path acceleration limit, centripetal and along")
+    max_jerk: float = setting(10.0, "m/s^3", gt=0.0, doc="path jerk limit of feed changes")
+    rapid_feed: float = setting(0.4, "m/s", gt=0.0, doc="the feed of G0 moves")
+    feed: float | None = setting(None, "m/s", gt=0.0, doc="the feed where the path programs none (unset: an error)")
+
+    def problem(self, path=None) -> tuple[str, str] | None:
+        """(field, message) where a path segment has no feed and ``feed`` is unset."""
+        if path is None or self.feed is not None:
+            return None
+        missing = [g for g in path.layout.segments if g.origin.feed is None and not g.origin.rapid]
+        if not missing:
+            return None
+        if path.layout.kind == "gcode":
+            raise ScenarioError(
+                path.source,
+                missing[0].origin.where.split(" / ")[0],
+                'a cutting move without a feed (no F word before it): law = "feed" needs the program\'s F, '
+                "or [timing] feed",
+            )
+        return "feed", f'law = "feed" needs a feed [m/s] > 0: the {path.layout.kind} path programs none'
+
+    def build(self, path):
+        from poseopt.path.feed import FeedLaw
+
+        feeds = path.layout.feeds(self.rapid_feed)
+        if self.feed is not None:
+            feeds = np.where(np.isnan(feeds), self.feed, feeds)
+        return FeedLaw.plan(path, feeds, self.max_acceleration, self.max_jerk)
+
+
+TIMING_LAWS: dict[str, type] = {"ramped": RampedOptions, "feed": FeedOptions}  # [timing] law -> its options class
+
+__all__ = ["TIMING_LAWS", "FeedOptions", "RampedFeed", "RampedOptions", "TimingLaw"]

@@ -5,6 +5,7 @@ Fig. 4: the joint states over time and the gravitational load w(q) = g'g (eq. 4.
 Fig. 6 / 9: TCP and flange paths of C / D (D with markers equidistant in time).
 Fig. 7: tracking error between the collocation points.  Fig. 8: joint states and E(t), B and C.
 Fig. 10: D's timing law against the reference.  Fig. 11 / 12: E(t) / its mechanical part, all methods.
+path_feed: the path, its blends and the feed along it (``path_figure.py``).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from matplotlib.patches import Rectangle
 
 from poseopt.methods.registry import METHODS
 from poseopt.report.files import atomic_file
+from poseopt.report.path_figure import fig_path_feed
 
 if TYPE_CHECKING:
     from poseopt.api import Result
@@ -272,9 +274,11 @@ def fig11_energy(results: Sequence[Result], part: str = "P_w") -> Figure:
 
 def figure_plan(results: Sequence[Result]) -> dict[str, Callable[[], Figure]]:
     """The figures the given results allow, by file stem, each as the function that draws it:
-    Fig. 3/4 (IK methods), Fig. 6/7 (MPPO), Fig. 8 (B and C), Fig. 9/10 (sMPPO), Fig. 11/12 (more
-    than one method)."""
+    the path and its feed (always), Fig. 3/4 (IK methods), Fig. 6/7 (MPPO), Fig. 8 (B and C),
+    Fig. 9/10 (sMPPO), Fig. 11/12 (more than one method)."""
     plan: dict[str, Callable[[], Figure]] = {}
+    if results:
+        plan["path_feed"] = lambda: fig_path_feed(results)
     ik = [r for r in results if r.method in ("ik", "energy-ik")]
     if ik:
         plan["fig3_poses"] = lambda: fig3_poses(ik)
