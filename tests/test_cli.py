@@ -177,6 +177,7 @@ def test_compare_writes_one_folder_per_method_and_a_table(compared):
     _check_figures(
         out,
         (
+            "path_feed",
             "fig3_poses",
             "fig4_states",
             "fig6_paths",
@@ -189,7 +190,7 @@ def test_compare_writes_one_folder_per_method_and_a_table(compared):
         ),
     )
     report = (out / "report.html").read_text()
-    assert report.count("data:image/png;base64,") == 9 and 'src="http' not in report  # self-contained
+    assert report.count("data:image/png;base64,") == 10 and 'src="http' not in report  # self-contained
     for method in ("ik", "energy-ik", "mppo", "mppo-3joint", "smppo"):
         assert f"<td>{method}</td>" in report
     assert "4.78 %" in report and "casadi" in report and "poseopt" in report

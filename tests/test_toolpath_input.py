@@ -219,3 +219,46 @@ def test_validate_says_the_programs_length_blocks_blends_and_duration(capsys):
     assert at_feed < timing.duration < 1.2 * at_feed
     e = timing.motion_envelope(np.linspace(0, timing.duration, 1001))  # B's envelope: 0 at both ends
     assert np.all(np.isfinite(e)) and e[0] == 0 and e[-1] == 0 and e.max() == pytest.approx(1.0)
+
+
+def _dxf_variants() -> st.SearchStrategy[bytes]:
+    """Garbage, and a real drawing cut or with one byte changed."""
+    import ezdxf
+
+    doc = ezdxf.new()
+    msp = doc.modelspace()
+    msp.add_line((0, 0), (100, 0))
+    msp.add_arc((100, 50), 50, -90, 90)
+    stream = io.StringIO()
+    doc.write(stream)
+    good = stream.getvalue().encode()
+    cut = st.integers(0, len(good)).map(lambda n: good[:n])
+    flipped = st.tuples(st.integers(0, len(good) - 1), st.integers(0, 255)).map(
+        lambda t: good[: t[0]] + bytes([t[1]]) + good[t[0] + 1 :]
+    )
+    return st.one_of(st.binary(max_size=300), cut, flipped)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(_dxf_variants())
+def test_any_dxf_file_reads_or_gives_one_line(content):
+    with tempfile.TemporaryDirectory() as folder:
+        (Path(folder) / "d.dxf").write_bytes(content)
+        toml = Path(folder) / "d.toml"
+        toml.write_text('base = "paper"\n[path]\ndxf = "d.dxf"\norigin = [1.5, 0.8]\n[timing]\nduration = 5.0\n')
+        try:
+            scenario = poseopt.load_scenario(toml)
+        except ScenarioError as err:
+            assert "\n" not in str(err) and str(err).startswith(str(Path(folder)))
+            return
+    assert scenario.path.length > 0 and np.all(np.isfinite(scenario.path.position(np.linspace(0, 1, 11))))
+
+
+def test_the_path_starts_where_x_and_y_are_first_known(tmp_path):
+    """A program that first lifts the tool (G0 Z50) and then moves to X10 Y20 starts at (10, 20) mm;
+    incremental moves after that add to it."""
+    f = tmp_path / "z.nc"
+    f.write_text("G21 G90\nG0 Z50\nG0 X10 Y20\nG91 G1 X30 F1000\nG1 Y-20\n")
+    program = read_gcode(f)
+    assert program.start == pytest.approx([0.01, 0.02, 0.05])
+    assert len(program.moves) == 2 and program.moves[-1].end == pytest.approx([0.04, 0.0, 0.05])

@@ -270,3 +270,26 @@ def test_d_keeps_below_the_programs_feed_and_c_follows_the_feed_law(tmp_path):
     assert c.trajectory.duration == pytest.approx(scenario.timing.duration, abs=0.05 + 1e-9)
     assert np.allclose(c.trajectory.s, scenario.timing.s(c.trajectory.t), atol=1e-12)
     assert c.evaluation.max_error_dense_m < 1e-4 and not c.evaluation.limit_violations
+
+
+def test_each_zone_of_the_feed_law_is_ruckigs_time_optimal_motion(program_scenario):
+    """Independent check: Ruckig's time-optimal jerk-limited 1-D motion over each zone, from the
+    feed where it starts to the feed where it ends (zero acceleration at both, the zone's feed
+    limit, the same a and j), takes exactly as long as the feed law's zone."""
+    from ruckig import InputParameter, Result, Ruckig, Trajectory
+
+    timing = program_scenario.timing
+    lengths = np.diff(np.append(timing.zone_starts, timing.length))
+    assert timing.zone_durations.sum() == pytest.approx(timing.duration, rel=1e-12)
+    for j, length in enumerate(lengths):
+        inp = InputParameter(1)
+        inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [timing.junction_feeds[j]], [0.0]
+        inp.target_position, inp.target_velocity, inp.target_acceleration = (
+            [length],
+            [timing.junction_feeds[j + 1]],
+            [0.0],
+        )
+        inp.max_velocity, inp.max_acceleration, inp.max_jerk = [timing.zone_limits[j]], [1.0], [8.0]
+        trajectory = Trajectory(1)
+        assert Ruckig(1).calculate(inp, trajectory) in (Result.Working, Result.Finished)
+        assert trajectory.duration == pytest.approx(timing.zone_durations[j], rel=1e-7, abs=1e-9), j

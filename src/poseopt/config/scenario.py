@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from pathlib import Path
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -52,11 +53,14 @@ class Scenario:
 
     @property
     def digest(self) -> str:
-        """A hash of the merged scenario data (and the waypoints) and of the methods' settings as
+        """A hash of the merged scenario data (the path's samples and file) and of the methods' settings as
         they apply, defaults included, stable across runs: a result computed with other defaults
         (another version's) is not the same result."""
         settings = repr((self.ik, self.energy_ik, self.mppo, self.smppo))
         text = json.dumps(self.data, sort_keys=True, default=str) + repr(self.path.waypoints.tobytes()) + settings
+        for key in ("gcode", "dxf", "waypoints"):  # the file itself: an NC program's F changes no geometry
+            if key in self.path_spec and Path(self.path_spec[key]).is_file():
+                text += hashlib.sha256(Path(self.path_spec[key]).read_bytes()).hexdigest()
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 

@@ -136,8 +136,9 @@ def read_dxf(path: Path) -> tuple[list[Segment], int, list[str]]:
         raise ScenarioError(name, "", "empty file: expected a DXF drawing")
     try:
         doc = ezdxf.readfile(str(path))
-    except (OSError, ezdxf.DXFError, ValueError, UnicodeDecodeError) as err:
-        raise ScenarioError(name, "", f"not a readable DXF drawing ({type(err).__name__}: {err})") from None
+    except Exception as err:  # ezdxf raises many kinds on a damaged file; each is the same answer
+        what = " ".join(str(err).split())[:160]
+        raise ScenarioError(name, "", f"not a readable DXF drawing ({type(err).__name__}: {what})") from None
     code = int(doc.header.get("$INSUNITS", 0))
     if code not in _UNITS:
         raise ScenarioError(name, "header $INSUNITS", f"unsupported drawing units code {code} (0, 1, 2, 4, 5, 6)")

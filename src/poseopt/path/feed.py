@@ -104,6 +104,8 @@ class FeedLaw:
     duration: float  # T [s]
     zone_starts: np.ndarray  # [m]
     zone_limits: np.ndarray  # feed limit of each zone [m/s]
+    junction_feeds: np.ndarray  # the feed where each zone starts and ends (n + 1; 0 at both ends) [m/s]
+    zone_durations: np.ndarray  # time in each zone [s]
     programmed: np.ndarray  # the programmed feed of each zone [m/s] (for the figure)
     max_acceleration: float
     max_jerk: float
@@ -121,7 +123,9 @@ class FeedLaw:
         for j in range(n - 1, 0, -1):
             w[j] = min(w[j], reach(w[j + 1], lengths[j], limits[j], a_max, j_max))
         phases: list[tuple[float, float]] = []
+        durations = np.zeros(n)
         for j in range(n):
+            first = len(phases)
             v0, v1, length, limit = w[j], w[j + 1], lengths[j], limits[j]
             lo, hi = max(v0, v1), limit
             if ramp_distance(v0, hi, a_max, j_max) + ramp_distance(hi, v1, a_max, j_max) <= length:
@@ -138,6 +142,7 @@ class FeedLaw:
             if cruise > 0:
                 phases.append((cruise / peak, 0.0))
             phases += _ramp_phases(peak, v1, a_max, j_max)
+            durations[j] = sum(d for d, _ in phases[first:])
         phases = [(d, j) for d, j in phases if d > 0]
         t, state = [0.0], [np.zeros(3)]
         for d, jerk in phases:
@@ -161,6 +166,8 @@ class FeedLaw:
             duration=float(t[-1]),
             zone_starts=starts,
             zone_limits=limits,
+            junction_feeds=w,
+            zone_durations=durations,
             programmed=programmed,
             max_acceleration=a_max,
             max_jerk=j_max,

@@ -7,8 +7,8 @@ centres; incremental by default), G94, modal F, N numbers, comments in parenthes
 cancel modes poseopt does not have, or select the zero that ``[path] origin`` places).  Other M,
 S and T words are ignored with one note.  Everything else is refused with the line number.
 
-The program's first position (its first G0/G1 target) is the path's start; axes a program never
-names before then start at 0.  Coordinates are in the program's units (mm by default, G20 inch)
+The program's first position -- its first G0/G1 target once X and Y are both known (a first
+``G0 Z50`` only lifts the tool) -- is the path's start; Z starts at 0 unless named before.  Coordinates are in the program's units (mm by default, G20 inch)
 and leave here in metres.  Why not a library: pygcode (2017) is unmaintained, gcodeparser
 tokenises 3-D printer dialects but has no modal state, arcs or line-numbered errors; a strict
 reader of this subset is ~250 lines and says exactly which line is wrong.
@@ -118,7 +118,8 @@ def read_gcode(path: Path) -> Program:
     program = Program()
     state = {"motion": None, "plane": 17, "unit": 21, "absolute": True, "abs_center": False, "feed": None}
     pos = np.zeros(3)
-    known = False  # the first position is set by the first G0/G1
+    known = False  # the first position: set by the first G0/G1 after which X and Y are both known
+    named: set[str] = set()  # the axes positioned so far
     ignored: set[str] = set()
     for number, text in enumerate(lines, start=1):
 
@@ -188,7 +189,10 @@ def read_gcode(path: Path) -> Program:
             if not known:
                 if motion in (2, 3):
                     fail("the first move is an arc: the start position is unknown before it (begin with G0 or G1)")
-                program.start, pos, known = target, target, True
+                named |= {k for k in "XYZ" if k in axes}
+                pos = target
+                if {"X", "Y"} <= named:  # (a G0 Z50 first only lifts the tool: the path starts at X, Y)
+                    program.start, known = target, True
                 continue
             if np.linalg.norm(target - pos) < 1e-12 and motion in (0, 1):
                 continue
@@ -206,7 +210,7 @@ def read_gcode(path: Path) -> Program:
     if ignored:
         program.notes.append(f"ignored (no motion): {' '.join(sorted(ignored))}")
     if program.start is None:
-        raise ScenarioError(name, "", "no motion: the program has no G0/G1 position")
+        raise ScenarioError(name, "", "no motion: the program has no G0/G1 position in X and Y")
     if not program.moves:
         raise ScenarioError(name, "", "no motion after the program's first position (a path needs at least one move)")
     return program

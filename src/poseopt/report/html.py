@@ -19,6 +19,7 @@ if TYPE_CHECKING:
     from poseopt.api import Result
 
 FIGURES = {  # file stem -> caption, in the paper's order
+    "path_feed": "The path: its blends, the programmed corners and G0 moves, and the feed along it",
     "fig3_poses": "Fig. 3: the robot at several instants, A and B (3-joint robot)",
     "fig4_states": "Fig. 4: joint states and gravitational load w(q), A and B",
     "fig6_paths": "Fig. 6: TCP and flange paths of C: the arm rounds the corners, the hexapod follows them",
