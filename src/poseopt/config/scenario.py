@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import hashlib
 import json
-from pathlib import Path
 from dataclasses import dataclass, field
 from functools import cached_property
+from pathlib import Path
 from typing import Any
 
 from poseopt.config.settings import EnergyIKSettings, IKSettings, MPPOSettings, SMPPOSettings
