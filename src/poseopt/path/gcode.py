@@ -8,10 +8,11 @@ cancel modes poseopt does not have, or select the zero that ``[path] origin`` pl
 S and T words are ignored with one note.  Everything else is refused with the line number.
 
 The program's first position -- its first G0/G1 target once X and Y are both known (a first
-``G0 Z50`` only lifts the tool) -- is the path's start; Z starts at 0 unless named before.  Coordinates are in the program's units (mm by default, G20 inch)
-and leave here in metres.  Why not a library: pygcode (2017) is unmaintained, gcodeparser
-tokenises 3-D printer dialects but has no modal state, arcs or line-numbered errors; a strict
-reader of this subset is ~250 lines and says exactly which line is wrong.
+``G0 Z50`` only lifts the tool) -- is the path's start; Z starts at 0 unless named before.
+Coordinates are in the program's units (mm by default, G20 inch) and leave here in metres.  Why
+not a library: pygcode (2017) is unmaintained, gcodeparser tokenises 3-D printer dialects but has
+no modal state, arcs or line-numbered errors; a strict reader of this subset is ~300 lines and
+says exactly which line is wrong.
 """
 
 from __future__ import annotations
