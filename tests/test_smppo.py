@@ -273,3 +273,27 @@ def test_insert_shift_keeps_the_path_parameter_going_forward(short):
     at_end = plan.copy().reshape(nlp.N, -1)
     at_end[-1, (nlp.d - 1) * nlp.nx + i_s] = short.path.length  # a plan that reaches the path's end
     assert nlp.kept_end(at_end.ravel()) == 0  # ends at rest there: the last interval is repeated
+
+
+def test_a_stall_makes_the_next_quarter_horizon_move_on(short):
+    """Hovering (the feed below 1 mm/s for PUSH_AFTER) short of the end: the next quarter horizon
+    must go on along the path at PUSH_FEED at least, from its first interval on, never past the
+    end; before that, and once the end time is fixed, no such bound."""
+    nlp = build_horizon_nlp(short.robot, short.drives, short.smppo, short.path)
+    task = scaled_module.ScaledTiming(nlp, short.path, short.smppo)
+    h, n, length = short.smppo.h, nlp.n, short.path.length
+    x = np.concatenate([start_pose(short, short.robot), np.zeros(n), [0.5 * length, 0.0]])
+    _, free, _ = task.step(x, 1.0, np.zeros(n + 1), None)
+    task.slow_since = 1.0 - scaled_module.PUSH_AFTER
+    _, lbx, ubx = task.step(x, 1.0, np.zeros(n + 1), None)
+    lo, hi = nlp.unpack(lbx)[0][:, -1, 2 * n], nlp.unpack(ubx)[0][:, -1, 2 * n]
+    quarter = max(1, nlp.N // 4)
+    wanted = 0.5 * length + scaled_module.PUSH_FEED * h * (np.arange(quarter) + 1)
+    assert np.allclose(lo[:quarter], np.minimum(wanted, length - scaled_module.ARRIVE_TOL))
+    assert np.all(lo[:quarter] <= hi[:quarter]) and np.array_equal(
+        lo[quarter:], nlp.unpack(free)[0][quarter:, -1, 2 * n]
+    )
+    assert np.all(nlp.unpack(free)[0][:, -1, 2 * n] <= 0.0)  # (s >= 0 only, before the stall)
+    task.rest_from = 0.5  # the end time fixed: the end's own bounds, no push
+    _, lbx, _ = task.step(x, 1.0, np.zeros(n + 1), None)
+    assert np.all(nlp.unpack(lbx)[0][: quarter - 1, -1, 2 * n] <= 0.0)

@@ -13,8 +13,14 @@ wherever the robot stands, and the horizon never sees that the task then never e
 terminal cost therefore values the path left after the horizon: each metre of it costs at least
 the holding power for the time it takes at the highest feed, P_hold(q) / feed_max [J/m], or the
 drive losses per metre of path so far where that is more (or the scenario's ``progress_weight``).
-A run whose feed stays below 1 mm/s for ``stall_time`` seconds short of the end is stopped and
-says so (status "degraded", ``stopped``).
+That is not always enough: where moving on needs a reconfiguration (the elbow at its limit, the
+hexapod at the end of its travel, near the end of a closed contour) the horizon's cheapest plan
+can still be to hover, a local optimum that a rounding difference decides.  So a feed below 1 mm/s
+for PUSH_AFTER (0.5 s) short of the end makes the next quarter horizon move on along the path at
+PUSH_FEED (20 mm/s) at least, from its first interval on (:meth:`ScaledTiming._push`: bounds on s
+at the intervals' ends, capped short of the end), until the feed is up again; a run that still
+stays below 1 mm/s for ``stall_time`` seconds is stopped and says so (status "degraded",
+``stopped``).
 
 The end time: once a plan is at the end (within ARRIVE_TOL) for the last quarter of its horizon
 -- or reaches it by its horizon's end while the robot is within NEAR_END of it -- the end of that
@@ -60,6 +66,8 @@ NEAR_END = 1e-3  # [m] a robot this close to L whose plan reaches L (within ARRI
 PATH_SLACK = (
     1e-3  # [m] s <= L + this where s = L follows from the collocation equations (the path holds its end point beyond L)
 )
+PUSH_AFTER = 0.5  # [s] a feed below STALL_FEED this long short of the end: the horizon must move on
+PUSH_FEED = 0.02  # [m/s] ... at this feed at least (``ScaledTiming._push``)
 STALL_FEED = 1e-3  # [m/s] a feed below this for stall_time seconds, short of the end, is a stall
 PROGRAM_LOOKAHEAD = 2  # intervals at feed_max: how far either side of a point its programmed-feed bound looks
 MIN_TRAVEL = 0.05  # [m] the loss per metre so far counts from this much path on
@@ -136,7 +144,25 @@ class ScaledTiming:
             ubx = self._below_program_feed(ubx, x, plan)
         if self.rest_from is not None or self.done_from is not None:
             lbx, ubx = self._at_the_end(lbx, ubx, t0)
+        elif self.slow_since is not None and t0 - self.slow_since >= PUSH_AFTER - 1e-9:
+            lbx = self._push(lbx, ubx, x)
         return p, lbx, ubx
+
+    def _push(self, lbx: np.ndarray, ubx: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """A stall: the next quarter of the horizon must move on along the path at PUSH_FEED at
+        least, from its first interval on (a bound on s at each interval's end, capped short of L;
+        a bound on sd instead would be met by the later intervals only, and the plan would put
+        moving on off from step to step)."""
+        nlp, settings = self.nlp, self.settings
+        lo, lo_u = nlp.unpack(lbx)
+        hi, _ = nlp.unpack(ubx)
+        quarter = max(1, nlp.N // 4)
+        ends = x[self.i_s] + PUSH_FEED * settings.h * (np.arange(quarter) + 1.0)
+        wanted = np.minimum(ends, self.path.length - ARRIVE_TOL)
+        lo[:quarter, -1, self.i_s] = np.minimum(
+            np.maximum(lo[:quarter, -1, self.i_s], wanted), hi[:quarter, -1, self.i_s]
+        )
+        return nlp.pack(lo, lo_u)
 
     def _below_program_feed(self, ubx: np.ndarray, x: np.ndarray, plan: np.ndarray | None) -> np.ndarray:
         """sd <= the program's lowest F within PROGRAM_LOOKAHEAD intervals at the highest feed of
