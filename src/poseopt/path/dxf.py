@@ -170,13 +170,14 @@ def read_dxf(path: Path) -> tuple[list[Segment], int, list[str]]:
         dist = [(min(np.linalg.norm(p.start - end), np.linalg.norm(p.end - end)), i) for i, p in enumerate(pieces)]
         d, i = min(dist)
         if d > GAP_TOL:
-            nearest = pieces[i]
+            nearest, left = pieces[i], {p.handle for p in pieces}
             raise ScenarioError(
                 name,
                 f"entity {chain[-1].handle}",
-                f"gap in the contour: it ends at ({end[0] / unit:.6g}, {end[1] / unit:.6g}) and the nearest free end "
+                f"gap in the contour: it ends at ({end[0] / unit:.6g}, {end[1] / unit:.6g}) (drawing units) and the "
+                f"nearest free end "
                 f"(entity {nearest.handle}) is {d * 1e3:.4g} mm away (more than 0.01 mm); "
-                f"{len(pieces)} entities not connected",
+                f"{len(left)} entit{'y' if len(left) == 1 else 'ies'} not connected",
             )
         piece = pieces.pop(i)
         chain.append(
