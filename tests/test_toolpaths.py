@@ -270,6 +270,12 @@ def test_d_keeps_below_the_programs_feed_and_c_follows_the_feed_law(tmp_path):
     assert c.trajectory.duration == pytest.approx(scenario.timing.duration, abs=0.05 + 1e-9)
     assert np.allclose(c.trajectory.s, scenario.timing.s(c.trajectory.t), atol=1e-12)
     assert c.evaluation.max_error_dense_m < 1e-4 and not c.evaluation.limit_violations
+    for method in ("ik", "energy-ik"):  # A and B on the feed law: on the path, at rest at both ends
+        r = poseopt.run(scenario, method)
+        assert r.evaluation.error.max() < 1e-6 and r.trajectory.duration == pytest.approx(scenario.timing.duration)
+        # at rest at both ends, to within what one sample from them moves (the law starts with jerk,
+        # sd = j t^2 / 2; B's nullspace motion stops over the last feed change, 0.2 s)
+        assert np.abs(r.trajectory.qd[[0, -1]]).max() < 1e-3 * np.abs(r.trajectory.qd).max()
 
 
 def test_each_zone_of_the_feed_law_is_ruckigs_time_optimal_motion(program_scenario):

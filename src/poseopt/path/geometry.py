@@ -245,9 +245,4 @@ def shifted(segment: Segment, offset: np.ndarray) -> Segment:
     raise TypeError(f"cannot shift a {type(segment).__name__}")
 
 
-def with_origin(segment: Segment, **changes) -> Segment:
-    """The segment with its origin's fields changed."""
-    return replace(segment, origin=replace(segment.origin, **changes))
-
-
-__all__ = ["Arc", "Blend", "Curve", "Line", "Origin", "Segment", "Trimmed", "shifted", "with_origin"]
+__all__ = ["Arc", "Blend", "Curve", "Line", "Origin", "Segment", "Trimmed", "shifted"]
