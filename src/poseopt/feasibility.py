@@ -14,6 +14,7 @@ from scipy.optimize import least_squares
 from poseopt.config.scenario import Scenario
 from poseopt.errors import FeasibilityError
 from poseopt.model.robot import Robot
+from poseopt.path.timing import RampedFeed
 
 TOL = 1e-9  # [m] residual below which a point counts as reached
 
@@ -151,7 +152,7 @@ def check_speed(scenario: Scenario, robot: Robot) -> None:
     if len(over):
         i = int(over[0])
         p = scenario.path.position(s[i])
-        if hasattr(timing, "ramp") and not hasattr(timing, "zone_limits"):  # the ramped law: its duration
+        if isinstance(timing, RampedFeed):  # the ramped law: its duration decides the feed
             t_min = scenario.path.length / v_max + timing.ramp
             field, fix = (
                 "timing.duration",
