@@ -7,6 +7,7 @@ length by quadrature, the feed law's limits by finite differences of s(t).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -299,3 +300,26 @@ def test_each_zone_of_the_feed_law_is_ruckigs_time_optimal_motion(program_scenar
         trajectory = Trajectory(1)
         assert Ruckig(1).calculate(inp, trajectory) in (Result.Working, Result.Finished)
         assert trajectory.duration == pytest.approx(timing.zone_durations[j], rel=1e-7, abs=1e-9), j
+
+
+def test_d_starts_from_the_programs_feed_law(program_scenario):
+    """D's cold guess follows the feed law: from where s is, the law's s(t) and feed."""
+    from poseopt.feasibility import start_pose
+    from poseopt.ik.common import IKTerms
+    from poseopt.mpc.scaled_timing import ScaledTiming
+    from poseopt.ocp.transcription import build_horizon_nlp
+
+    sc = program_scenario
+    settings = dataclasses.replace(sc.smppo, horizon=8, h=0.05, degree=3)
+    nlp = build_horizon_nlp(sc.robot, sc.drives, settings, sc.path)
+    law = sc.timing
+    task = ScaledTiming(nlp, sc.path, settings, start_law=law)
+    t_mid = 0.4 * law.duration
+    s_now = float(law.s(t_mid))
+    x = np.concatenate([start_pose(sc, sc.robot), np.zeros(nlp.n), [s_now, float(law.evaluate(t_mid)[1])]])
+    guess = nlp.unpack(task.cold_guess(IKTerms(sc.robot, 0.02), x, 3.0))[0]
+    times = nlp.collocation_times(3.0) - 3.0 + t_mid
+    s_law, sd_law, _ = law.evaluate(times)
+    assert np.allclose(guess[:, :, 2 * nlp.n], s_law, atol=1e-9) and np.allclose(
+        guess[:, :, 2 * nlp.n + 1], sd_law, atol=1e-9
+    )

@@ -66,7 +66,14 @@ METHODS: dict[str, MethodSpec] = {
         "D: sMPPO",
         "full",
         lambda sc, robot, q0: smppo(
-            robot, sc.drives_for(robot), sc.path, q0, sc.smppo, method="smppo", program_feed=program_feed(sc)
+            robot,
+            sc.drives_for(robot),
+            sc.path,
+            q0,
+            sc.smppo,
+            method="smppo",
+            program_feed=program_feed(sc),
+            start_law=sc.timing if sc.timing_spec.get("law") == "feed" else None,
         ),
         timing="optimised",
         receding=True,

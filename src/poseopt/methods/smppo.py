@@ -15,6 +15,7 @@ from poseopt.mpc.scaled_timing import ScaledTiming
 from poseopt.ocp.transcription import build_horizon_nlp
 from poseopt.path.contour import ProgramFeed
 from poseopt.path.spline import ReferencePath
+from poseopt.path.timing import TimingLaw
 from poseopt.trajectory import CollocationTrajectory
 
 
@@ -26,6 +27,7 @@ def smppo(
     settings: SMPPOSettings,
     method: str = "smppo",
     program_feed: ProgramFeed | None = None,
+    start_law: TimingLaw | None = None,
 ) -> CollocationTrajectory:
     """Method D: receding-horizon sMPPO from the pose ``q0`` at rest (``mpc/scaled_timing.py``).
 
@@ -36,6 +38,7 @@ def smppo(
         settings: MPPO's settings and the time scaling's.
         method: the name the trajectory carries.
         program_feed: the program's feed F(s) where the path has one (G-code): sd stays below it.
+        start_law: the program's feed law (``law = "feed"``): D's cold guesses follow it.
 
     Returns:
         As :func:`~poseopt.methods.mppo.mppo`, with s and sd from the collocated path states;
@@ -47,7 +50,14 @@ def smppo(
     started = time.perf_counter()
     nlp = build_horizon_nlp(robot, drives, settings, path)
     x0 = np.concatenate([q0, np.zeros(robot.n), [0.0, 0.0]])
-    task = ScaledTiming(nlp, path, settings, end_pose=q0 if settings.cyclic else None, program_feed=program_feed)
+    task = ScaledTiming(
+        nlp,
+        path,
+        settings,
+        end_pose=q0 if settings.cyclic else None,
+        program_feed=program_feed,
+        start_law=start_law,
+    )
     run = receding(nlp, task, x0, method)
     trajectory = assemble(nlp, run, None, None, method, time.perf_counter() - started)
     trajectory.info.update(

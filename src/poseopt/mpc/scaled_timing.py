@@ -51,6 +51,7 @@ from poseopt.mpc.guesses import extend_last_interval, holding_torques, ik_states
 from poseopt.mpc.task import interval_energy
 from poseopt.path.contour import ProgramFeed
 from poseopt.path.spline import ReferencePath
+from poseopt.path.timing import TimingLaw
 
 if TYPE_CHECKING:
     from poseopt.ocp.horizon_nlp import HorizonNLP
@@ -83,9 +84,11 @@ class ScaledTiming:
         settings: SMPPOSettings,
         end_pose: np.ndarray | None = None,
         program_feed: ProgramFeed | None = None,
+        start_law: TimingLaw | None = None,
     ) -> None:
         self.nlp, self.path, self.settings = nlp, path, settings
         self.program_feed = program_feed  # the program's F(s): sd stays below it (and below feed_max)
+        self.start_law = start_law  # the program's feed law: cold guesses follow it from where s is
         self.end_pose = end_pose  # cyclic: the pose the task ends in, at rest
         self.max_steps = int(np.ceil(settings.max_duration / settings.h - 1e-9))
         self.i_s = 2 * nlp.n  # index of s in the state; sd follows it
@@ -260,20 +263,35 @@ class ScaledTiming:
         return self.nlp.starting_from(t0, self._end_from)
 
     def cold_guess(self, terms: IKTerms, x: np.ndarray, t0: float) -> np.ndarray:
-        """IK along the path at a constant feed from the current s (half the highest feed from rest)."""
+        """IK along the path from the current s: along the program's feed law where D starts from
+        one (``start_law``: its s(t) from the time it is where s is now), else at a constant feed
+        (half the highest from rest)."""
         nlp, settings, length = self.nlp, self.settings, self.path.length
-        top = settings.feed_max
-        if self.program_feed is not None:
-            ahead = np.array([x[self.i_s] + nlp.N * settings.h * top])  # the horizon's stretch at most
-            top = min(top, float(self.program_feed.lowest(np.array([x[self.i_s]]), ahead)[0]))
-        feed = float(np.clip(x[self.i_s + 1], 0.5 * top, top))
         times = nlp.collocation_times(t0)
-        s = np.minimum(length, x[self.i_s] + feed * (times - t0))
-        sd = np.where(s < length, feed, 0.0)
+        if self.start_law is not None:
+            s, sd = self._along_start_law(x[self.i_s], times - t0)
+        else:
+            top = settings.feed_max
+            if self.program_feed is not None:
+                ahead = np.array([x[self.i_s] + nlp.N * settings.h * top])  # the horizon's stretch at most
+                top = min(top, float(self.program_feed.lowest(np.array([x[self.i_s]]), ahead)[0]))
+            feed = float(np.clip(x[self.i_s + 1], 0.5 * top, top))
+            s = np.minimum(length, x[self.i_s] + feed * (times - t0))
+            sd = np.where(s < length, feed, 0.0)
         q, qd = ik_states(nlp, terms, x, self.path.position(s.ravel()).reshape(nlp.N, nlp.d, -1), t0)
         xs = np.concatenate([q, qd, s[:, :, None], sd[:, :, None]], axis=2)
         tau = holding_torques(nlp, q)
         return nlp.pack(xs, np.concatenate([tau, np.zeros(tau.shape[:2] + (1,))], axis=2))
+
+    def _along_start_law(self, s_now: float, dt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(s, sd) of the start law dt after the time at which it is at s_now (its s(t) is monotone:
+        that time by bisection)."""
+        law, lo, hi = self.start_law, 0.0, self.start_law.duration
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if float(law.s(mid)) < s_now else (lo, mid)
+        s, sd, _ = law.evaluate(hi + dt)
+        return np.maximum(s, s_now), sd
 
     def extend(self, terms: IKTerms, plan: np.ndarray, t0: float) -> np.ndarray:
         """The shifted plan with its new last interval moved on along the path at the feed."""

@@ -180,7 +180,7 @@ class FeedLaw:
         t = np.clip(np.asarray(t, float), 0.0, self.duration)
         i = np.clip(np.searchsorted(self.phase_t, t, side="right") - 1, 0, len(self.phase_t) - 1)
         tau = t - self.phase_t[i]
-        s0, v0, a0 = self.phase_state[i].T if np.ndim(t) else self.phase_state[i]
+        s0, v0, a0 = np.moveaxis(self.phase_state[i], -1, 0)  # (any shape of t)
         jerk = self.phase_jerk[i]
         s = s0 + v0 * tau + a0 * tau**2 / 2 + jerk * tau**3 / 6
         sd = v0 + a0 * tau + jerk * tau**2 / 2
