@@ -193,7 +193,8 @@ def test_compare_writes_one_folder_per_method_and_a_table(compared):
     assert report.count("data:image/png;base64,") == 10 and 'src="http' not in report  # self-contained
     for method in ("ik", "energy-ik", "mppo", "mppo-3joint", "smppo"):
         assert f"<td>{method}</td>" in report
-    assert "4.78 %" in report and "casadi" in report and "poseopt" in report
+    assert "casadi" in report and "poseopt" in report
+    assert "4.78 %" not in report and "4.78 %" not in printed  # the paper's figures are for its reference path only
     assert (out / "comparison.txt").read_text().strip() in printed
     assert not list(out.rglob(".*.tmp"))  # no temporary file left behind
 
@@ -270,3 +271,29 @@ def test_compare_computes_the_receding_horizon_runs_side_by_side_by_default(monk
 
     monkeypatch.setattr(cli, "_cores", lambda: cores)
     assert cli._default_jobs(todo) == jobs
+
+
+def test_the_papers_figures_stand_beside_its_reference_path_only(paper, short_scenario):
+    """The comparison's "paper" columns: the paper's shares and durations on the reference path,
+    "-" on any other path (a part, a contour: the paper measured nothing there)."""
+    from poseopt import load_scenario
+    from poseopt.report.tables import COLUMNS, comparison_rows, paper_applies
+
+    summary = {
+        "energy_J": 1000.0,
+        "energy_potential_change_J": 100.0,
+        "energy_loss_J": 900.0,
+        "energy_mech_J": 100.0,
+        "energy_no_regen_J": 1200.0,
+        "duration_s": 22.0,
+        "rmse_m": 1e-9,
+        "max_error_dense_m": 1e-6,
+        "solve_time_s": 1.0,
+    }
+    summaries = {"ik": summary, "smppo": summary}
+    share, duration = COLUMNS.index("paper"), COLUMNS.index("paper s")
+    assert paper_applies(paper) and not paper_applies(load_scenario(short_scenario))
+    on_reference = comparison_rows(summaries, paper=True)[1]
+    elsewhere = comparison_rows(summaries, paper=False)[1]
+    assert on_reference[share] == "4.78 %" and on_reference[duration] == "25.1"
+    assert elsewhere[share] == elsewhere[duration] == "-"

@@ -20,7 +20,7 @@ from poseopt.path.describe import describe_path, describe_timing
 from poseopt.report.figures import write_figures
 from poseopt.report.files import read_result, write_atomic, write_result
 from poseopt.report.html import write_html_report
-from poseopt.report.tables import comparison_table
+from poseopt.report.tables import comparison_table, paper_applies
 from poseopt.runtime.interrupt import deferred, is_wrapped_interrupt
 from poseopt.runtime.parallel import INTERRUPTED, run_side_by_side
 from poseopt.solvers.registry import OK_DETAILS
@@ -237,7 +237,7 @@ def _compare(args: argparse.Namespace) -> int:
     if not summaries:
         return code
     write_figures(results, args.out)
-    table = comparison_table(summaries)
+    table = comparison_table(summaries, paper=paper_applies(scenario))
     write_atomic(args.out / "comparison.txt", table + "\n")
     report = write_html_report(results, summaries, args.out)
     print(f"scenario {scenario.name}: {scenario.description}")

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 from poseopt import __version__
 from poseopt.report.files import write_atomic
-from poseopt.report.tables import COLUMNS, comparison_rows
+from poseopt.report.tables import COLUMNS, comparison_rows, paper_applies
 
 if TYPE_CHECKING:
     from poseopt.api import Result
@@ -48,9 +48,12 @@ def write_html_report(
 ) -> Path:
     """``report.html`` in ``folder``: the figures found there embedded as PNG, no external file."""
     scenario = results[0].scenario
+    paper = paper_applies(scenario)
     esc = html.escape
     head = "".join(f"<th>{esc(c)}</th>" for c in COLUMNS)
-    body = "".join("<tr>" + "".join(f"<td>{esc(c)}</td>" for c in row) + "</tr>" for row in comparison_rows(summaries))
+    body = "".join(
+        "<tr>" + "".join(f"<td>{esc(c)}</td>" for c in row) + "</tr>" for row in comparison_rows(summaries, paper=paper)
+    )
     figures = []
     for stem, caption in FIGURES.items():
         png = folder / f"{stem}.png"

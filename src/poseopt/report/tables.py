@@ -43,17 +43,25 @@ def _share(value: float, of: float | None) -> str:
     return f"{100 * value / of:.1f} %" if of else "-"
 
 
-def comparison_rows(summaries: dict[str, dict[str, Any]], reference: str = "ik") -> list[tuple[str, ...]]:
+def paper_applies(scenario) -> bool:
+    """Whether the paper's figures are a comparison for this scenario: on its reference path only
+    (another path -- a part, a contour -- has nothing of the paper's to compare with)."""
+    return "reference" in scenario.path_spec
+
+
+def comparison_rows(
+    summaries: dict[str, dict[str, Any]], reference: str = "ik", paper: bool = True
+) -> list[tuple[str, ...]]:
     """One row of strings a method: the energy spent (E - dV) and its share of A's, E and its
     share of A's beside the paper's share, the loss and mechanical parts, dV, E without
     regeneration, duration, errors, total solve time and median step time, wall and CPU, and what
     solved the steps (receding-horizon methods: "rti", real-time iterations, with "+dual" when
-    their stationarity is checked too, or "ipopt")."""
+    their stationarity is checked too, or "ipopt"); the paper's columns "-" unless ``paper``."""
     ref = summaries.get(reference)
     spent_ref, e_ref = (spent(ref), ref["energy_J"]) if ref else (None, None)
     rows = []
     for name, s in summaries.items():
-        paper = PAPER.get(name, {})
+        paper_row = PAPER.get(name, {}) if paper else {}
         step = s.get("step_ms", {}).get("median")
         cpu = s.get("step_cpu_ms", {}).get("median")  # (this process's CPU time: wall minus sharing the cores)
         rows.append(
@@ -63,13 +71,13 @@ def comparison_rows(summaries: dict[str, dict[str, Any]], reference: str = "ik")
                 _share(spent(s), spent_ref),
                 f"{s['energy_J']:.1f}",
                 _share(s["energy_J"], e_ref),
-                paper.get("share", "-"),
+                paper_row.get("share", "-"),
                 f"{s['energy_loss_J']:.1f}",
                 f"{s['energy_mech_J']:.1f}",
                 f"{s['energy_potential_change_J']:+.1f}",
                 f"{s['energy_no_regen_J']:.1f}",
                 f"{s['duration_s']:.2f}",
-                paper.get("duration", "-"),
+                paper_row.get("duration", "-"),
                 f"{s['rmse_m']:.2e}",
                 f"{s['max_error_dense_m']:.2e}",
                 f"{s['solve_time_s']:.1f}",
@@ -88,9 +96,9 @@ def _solver(summary: dict[str, Any]) -> str:
     return f"{solver}+dual" if solver == "rti" and summary.get("rti_dual_tol") else str(solver)
 
 
-def comparison_table(summaries: dict[str, dict[str, Any]], reference: str = "ik") -> str:
+def comparison_table(summaries: dict[str, dict[str, Any]], reference: str = "ik", paper: bool = True) -> str:
     """The rows of :func:`comparison_rows` as aligned text."""
-    rows = [COLUMNS, *comparison_rows(summaries, reference)]
+    rows = [COLUMNS, *comparison_rows(summaries, reference, paper)]
     widths = [max(len(r[i]) for r in rows) for i in range(len(COLUMNS))]
     lines = ["  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths))) for r in rows]
     lines.insert(1, "  ".join("-" * w for w in widths))
