@@ -68,6 +68,18 @@ def _parser() -> argparse.ArgumentParser:
     )
     p = sub.add_parser("validate", help="check a scenario file and the reachability of its path")
     p.add_argument("scenario", help=scen)
+    p = sub.add_parser("sweep", help="run every case of a sweep file as tasks on Dask, write sweep.csv")
+    p.add_argument("sweep", help="a sweep TOML file (docs/sweeps.md)")
+    p.add_argument("--out", required=True, type=Path, help="output folder (sweep.csv, cases/)")
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        help="address of a running Dask scheduler, e.g. tcp://host:8786 (default: DASK_SCHEDULER_ADDRESS, "
+        "else a local cluster of one process per core)",
+    )
+    p.add_argument(
+        "--workers", type=_jobs, default=None, help="worker processes of the local cluster (default: one per core)"
+    )
     return parser
 
 
@@ -351,10 +363,46 @@ def _validate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    from poseopt.runtime.progress import progress
+    from poseopt.sweep import check_axes, read_sweep
+    from poseopt.sweep.run import run_sweep, write_sweep_csv
+
+    sweep = read_sweep(args.sweep)
+    args.out.mkdir(parents=True, exist_ok=True)
+    check_axes(sweep, args.out)
+    cases = sweep.cases()
+    done: dict = {}
+    bar = progress(range(len(cases)), desc="sweep: cases", unit="case")
+    ticks = iter(bar)
+
+    def said(case, summary, how) -> None:
+        next(ticks, None)
+        if summary.get("status") == "failed":
+            print(f"warning: {case.name}: failed: {summary.get('failure')}", file=sys.stderr)
+        if how == "computed again":
+            print(f"warning: {case.name}: its worker died; the case ran again elsewhere", file=sys.stderr)
+
+    try:
+        run_sweep(sweep, cases, args.out, done, scheduler=args.scheduler, workers=args.workers, on_done=said)
+    except KeyboardInterrupt:
+        target = write_sweep_csv(sweep, cases, done, args.out)
+        print(f"poseopt: interrupted: {len(done)} of {len(cases)} cases done, kept in {target}", file=sys.stderr)
+        return 130
+    target = write_sweep_csv(sweep, cases, done, args.out)
+    counts = {how: sum(1 for _, h in done.values() if h == how) for how in ("reused", "computed", "computed again")}
+    failed = sum(1 for s, _ in done.values() if s.get("status") == "failed")
+    print(
+        f"sweep {args.sweep}: {len(cases)} cases ({counts['computed'] + counts['computed again']} computed, "
+        f"{counts['reused']} reused, {failed} failed) -> {target}"
+    )
+    return 1 if failed else 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        return {"run": _run, "compare": _compare, "validate": _validate}[args.command](args)
+        return {"run": _run, "compare": _compare, "validate": _validate, "sweep": _sweep}[args.command](args)
     except PoseoptError as err:
         print(f"poseopt: error: {err}", file=sys.stderr)
         return err.exit_code
