@@ -49,6 +49,8 @@ def finished_summary(case_file: Path, method: str, folder: Path) -> dict[str, An
     """The summary of a finished result of the same merged scenario and version in ``folder``."""
     from poseopt.config.loader import load_scenario
 
+    if not (folder / "summary.json").is_file():  # (nothing to reuse: no need to load the case)
+        return None
     try:
         summary = json.loads((folder / "summary.json").read_text())
         digest = load_scenario(case_file).digest

@@ -1,0 +1,54 @@
+"""Sweep throughput with 1 and 2 Dask workers on this machine (issue 23's scale benchmark).
+
+usage: python benchmarks/sweep_throughput.py [--cases 8] [--method mppo]
+
+A sweep of CASES durations of C (or another method) on the 0.6 m test path, run from scratch
+into a temporary folder with ``--workers 1`` and then ``--workers 2``; prints both wall times
+(the local cluster's start included) and their ratio, and checks that both give the same
+energies to the last digit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+SHORT = "x,y\n1.40,0.70\n1.55,0.70\n1.70,0.70\n1.70,0.85\n1.70,1.00\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--cases", type=int, default=8)
+    parser.add_argument("--method", default="mppo")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        (folder / "p.csv").write_text(SHORT)
+        (folder / "s.toml").write_text(
+            'base = "paper"\n[path]\nwaypoints = "p.csv"\n[timing]\nduration = 4.0\nramp = 0.5\n'
+            "[methods.mppo]\nhorizon = 10\n"
+        )
+        durations = ", ".join(f"{3.0 + 0.25 * i:g}" for i in range(args.cases))
+        (folder / "sweep.toml").write_text(
+            f'scenario = "s.toml"\nmethods = ["{args.method}"]\n[axes]\n"timing.duration" = [{durations}]\n'
+        )
+        times, energies = {}, {}
+        for workers in (1, 2):
+            out = folder / f"out{workers}"
+            started = time.perf_counter()
+            cmd = [sys.executable, "-m", "poseopt", "sweep", str(folder / "sweep.toml"), "--out", str(out)]
+            subprocess.run([*cmd, "--workers", str(workers)], check=True, capture_output=True)
+            times[workers] = time.perf_counter() - started
+            with open(out / "sweep.csv", newline="") as fh:
+                energies[workers] = [row["energy_J"] for row in csv.DictReader(fh)]
+        print(f"{args.cases} cases of {args.method}: 1 worker {times[1]:.1f} s, 2 workers {times[2]:.1f} s, ")
+        print(f"throughput ratio {times[1] / times[2]:.2f}; energies identical: {energies[1] == energies[2]}")
+
+
+if __name__ == "__main__":
+    main()
