@@ -297,3 +297,22 @@ def test_a_stall_makes_the_next_quarter_horizon_move_on(short):
     task.rest_from = 0.5  # the end time fixed: the end's own bounds, no push
     _, lbx, _ = task.step(x, 1.0, np.zeros(n + 1), None)
     assert np.all(nlp.unpack(lbx)[0][: quarter - 1, -1, 2 * n] <= 0.0)
+
+
+@pytest.mark.parametrize("duration", [3.0, 4.0])
+def test_finish_duration_is_done_in_time_and_spends_no_more_than_c(short, tmp_path, duration):
+    """finish = "duration": D done by the scenario's duration (at rest from then), its timing law
+    free, spending no more than C with the ramped law over the same duration -- the question a
+    production engineer asks; its trajectory is a feasible point of D's problem."""
+    sc = dataclasses.replace(
+        short,
+        timing=dataclasses.replace(short.timing, duration=duration),
+        smppo=dataclasses.replace(short.smppo, finish="duration"),
+    )
+    c, d = poseopt.run(sc, "mppo"), poseopt.run(sc, "smppo")
+    spent = {r.method: r.evaluation.energy_J - r.evaluation.energy_potential_change_J for r in (c, d)}
+    summary = d.summary()
+    assert summary["status"] == "ok" and summary["finish"] == "duration"
+    assert summary["path_end_s"] <= duration + 1e-9 and d.trajectory.duration == pytest.approx(duration)
+    assert d.trajectory.s[-1] == pytest.approx(short.path.length, abs=1e-6) and abs(d.trajectory.sd[-1]) < 1e-6
+    assert spent["smppo"] <= spent["mppo"]

@@ -99,6 +99,8 @@ def _smppo(table: Table, mppo: MPPOSettings, length: float, duration: float, set
     if settings.feed_max <= settings.feed_min:
         table.fail("feed_max", f"must be > feed_min = {settings.feed_min:g} m/s, got {settings.feed_max:g}")
     shortest = length / settings.feed_max  # [s] the path at the highest feed
+    if settings.finish == "duration" and duration < shortest:
+        table.fail("finish", f'"duration" needs timing.duration >= L / feed_max = {shortest:.3g} s, got {duration:g}')
     if settings.max_duration is None:
         settings = dataclasses.replace(settings, max_duration=2 * max(duration, shortest))
     elif settings.max_duration < shortest:

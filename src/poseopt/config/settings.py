@@ -225,6 +225,12 @@ class SMPPOSettings(MPPOSettings):
     stall_time: float = setting(
         3.0, "s", gt=0.0, doc="a feed below 1 mm/s this long, short of the path's end, stops the run"
     )
+    finish: str = setting(
+        "free",
+        choices=("free", "duration"),
+        doc='"free": the paper\'s D, its feed reward decides when the path is done; '
+        '"duration": done by [timing] duration, with the least energy',
+    )
     rti_max_iter: int = setting(2, ge=1, le=100, doc="real-time iterations: Newton steps per warm step at most")
     rti_dual_tol: float = setting(
         0.0, ge=0.0, doc="real-time iterations: largest stationarity residual of an applied step; 0: unchecked"

@@ -28,6 +28,7 @@ def smppo(
     method: str = "smppo",
     program_feed: ProgramFeed | None = None,
     start_law: TimingLaw | None = None,
+    deadline: float | None = None,
 ) -> CollocationTrajectory:
     """Method D: receding-horizon sMPPO from the pose ``q0`` at rest (``mpc/scaled_timing.py``).
 
@@ -38,7 +39,9 @@ def smppo(
         settings: MPPO's settings and the time scaling's.
         method: the name the trajectory carries.
         program_feed: the program's feed F(s) where the path has one (G-code): sd stays below it.
-        start_law: the program's feed law (``law = "feed"``): D's cold guesses follow it.
+        start_law: the program's feed law (``law = "feed"``), or the scenario's timing law with
+            ``finish = "duration"``: D's cold guesses follow it.
+        deadline: ``finish = "duration"``: the path done and at rest by then [s].
 
     Returns:
         As :func:`~poseopt.methods.mppo.mppo`, with s and sd from the collocated path states;
@@ -57,6 +60,7 @@ def smppo(
         end_pose=q0 if settings.cyclic else None,
         program_feed=program_feed,
         start_law=start_law,
+        deadline=deadline,
     )
     run = receding(nlp, task, x0, method)
     trajectory = assemble(nlp, run, None, None, method, time.perf_counter() - started)
@@ -67,6 +71,7 @@ def smppo(
             "feed_limits_m_s": [settings.feed_min, settings.feed_max],
             "progress_weight": settings.progress_weight if settings.progress_weight is not None else "holding",
             "feed_max_reached_m_s": float(trajectory.sd.max()),
+            "finish": settings.finish,
         }
     )
     if program_feed is not None:  # how far the feed went above the program's (by the bounds' look-ahead)

@@ -67,6 +67,7 @@ NEAR_END = 1e-3  # [m] a robot this close to L whose plan reaches L (within ARRI
 PATH_SLACK = (
     1e-3  # [m] s <= L + this where s = L follows from the collocation equations (the path holds its end point beyond L)
 )
+ON_TIME_FEED = 0.8  # finish = "duration": the path left must be doable at this share of feed_max
 PUSH_AFTER = 0.5  # [s] a feed below STALL_FEED this long short of the end: the horizon must move on
 PUSH_FEED = 0.02  # [m/s] ... at this feed at least (``ScaledTiming._push``)
 STALL_FEED = 1e-3  # [m/s] a feed below this for stall_time seconds, short of the end, is a stall
@@ -85,10 +86,12 @@ class ScaledTiming:
         end_pose: np.ndarray | None = None,
         program_feed: ProgramFeed | None = None,
         start_law: TimingLaw | None = None,
+        deadline: float | None = None,
     ) -> None:
         self.nlp, self.path, self.settings = nlp, path, settings
         self.program_feed = program_feed  # the program's F(s): sd stays below it (and below feed_max)
         self.start_law = start_law  # the program's feed law: cold guesses follow it from where s is
+        self.deadline = deadline  # finish = "duration": the path done and at rest by then, no later
         self.end_pose = end_pose  # cyclic: the pose the task ends in, at rest
         self.max_steps = int(np.ceil(settings.max_duration / settings.h - 1e-9))
         self.i_s = 2 * nlp.n  # index of s in the state; sd follows it
@@ -97,6 +100,8 @@ class ScaledTiming:
         self.loss = 0.0  # [J] drive losses of the applied intervals
         self.travelled = 0.0  # [m] s reached
         self.slow_since: float | None = None  # [s] since when the feed has been below STALL_FEED
+        if deadline is not None:  # the end time is the scenario's, fixed from the start (no feed reward)
+            self.rest_from = deadline
 
     def holding_power(self, q: np.ndarray) -> float:
         """P_w at rest in pose q: the drives' losses under the holding torque -g(q) [W]."""
@@ -109,7 +114,11 @@ class ScaledTiming:
         s_end = self._plan_s(x, plan)[-1]
         arrives = self.rest_from is not None or self.fixes_end(x, plan)
         remaining = -1.0 if arrives else (length - s_end) / settings.feed_max  # path time left, at least
+        if self.deadline is not None:  # the hold time after the horizon, as C's
+            remaining = self.deadline - (t0 + nlp.N * settings.h)
         progress = settings.progress_weight
+        if progress is None and self.deadline is not None:  # the end time is fixed: finishing early
+            progress = 0.0  # saves no holding time (the bounds of _on_time keep the end reachable)
         if progress is None:  # what a metre of the rest of the path costs, at least: the holding
             # power at the highest feed, or the loss per metre so far if that is more
             progress = max(
@@ -149,7 +158,21 @@ class ScaledTiming:
             lbx, ubx = self._at_the_end(lbx, ubx, t0)
         elif self.slow_since is not None and t0 - self.slow_since >= PUSH_AFTER - 1e-9:
             lbx = self._push(lbx, ubx, x)
+        if self.deadline is not None:
+            lbx = self._on_time(lbx, ubx, t0)
         return p, lbx, ubx
+
+    def _on_time(self, lbx: np.ndarray, ubx: np.ndarray, t0: float) -> np.ndarray:
+        """finish = "duration": at every interval's end, the path left must be doable by the deadline
+        at ON_TIME_FEED of the highest feed (s >= L - that feed x the time left): the horizon cannot
+        put off so much that the end becomes infeasible when it comes into view."""
+        nlp, settings, length = self.nlp, self.settings, self.path.length
+        lo, lo_u = nlp.unpack(lbx)
+        hi, _ = nlp.unpack(ubx)
+        left = self.deadline - nlp.collocation_times(t0)[:, -1]
+        wanted = length - ON_TIME_FEED * settings.feed_max * np.maximum(left, 0.0)
+        lo[:, -1, self.i_s] = np.minimum(np.maximum(lo[:, -1, self.i_s], wanted), hi[:, -1, self.i_s])
+        return nlp.pack(lo, lo_u)
 
     def _push(self, lbx: np.ndarray, ubx: np.ndarray, x: np.ndarray) -> np.ndarray:
         """A stall: the next quarter of the horizon must move on along the path at PUSH_FEED at
@@ -224,6 +247,8 @@ class ScaledTiming:
     def relax(self, t0: float) -> bool:
         """Where the fixed terminal time makes a step infeasible, move it later by a quarter horizon."""
         settings = self.settings
+        if self.deadline is not None:  # finish = "duration": the end time is the task's
+            return False
         if self.rest_from is None or self.rest_from > t0 + self.nlp.N * settings.h:
             return False
         if self.rest_from >= settings.max_duration:
