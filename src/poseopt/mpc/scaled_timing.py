@@ -323,12 +323,13 @@ class ScaledTiming:
         return extend_last_interval(self.nlp, terms, plan, lambda xs: self.path.position(xs[:, self.i_s]))
 
     def applied(self, states: np.ndarray, controls: np.ndarray, t: float) -> str:
-        """Keep the loss per metre of path so far (the progress weight), and stop a stalled run."""
+        """Keep the loss per metre of path so far (the progress weight), and stop a stalled run
+        (not with ``finish = "duration"``: there the robot may wait, and the end is always in reach)."""
         self.loss += interval_energy(self.nlp, states, controls, part=1)
         s, sd = states[-1, self.i_s], states[-1, self.i_s + 1]
         self.travelled = s
-        if s >= self.path.length - END_TOL or sd > STALL_FEED:
-            self.slow_since = None
+        if s >= self.path.length - END_TOL or sd > STALL_FEED or self.deadline is not None:
+            self.slow_since = None  # (finish = "duration": waiting is allowed, _on_time keeps the end in reach)
         elif self.slow_since is None:
             self.slow_since = t
         elif t - self.slow_since >= self.settings.stall_time:
