@@ -26,6 +26,7 @@ import numpy as np
 
 from poseopt.errors import ScenarioError
 from poseopt.path.geometry import Arc, Line, Origin, Segment
+from poseopt.path.waypoints import read_text_lines
 
 MAX_COORDINATE = 1e4  # [m]
 RADIUS_TOL = 1e-5  # [m] start and end radius of an arc may differ by this much (0.01 mm)
@@ -106,16 +107,7 @@ def _words(code: str, fail) -> list[tuple[str, float, str]]:
 def read_gcode(path: Path) -> Program:
     """Read an NC program; every problem is a one-line :class:`ScenarioError` with the line number."""
     name = str(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as err:
-        raise ScenarioError(name, "", f"cannot read NC program ({err.strerror})") from None
-    if b"\0" in raw:
-        raise ScenarioError(name, "", "not a text NC program (binary content)")
-    try:
-        lines = raw.decode("utf-8-sig").splitlines()
-    except UnicodeDecodeError:
-        raise ScenarioError(name, "", "not a UTF-8 (or ASCII) text NC program") from None
+    lines = read_text_lines(path, "NC program", "NC program", encoding="UTF-8 (or ASCII)")
     program = Program()
     state = {"motion": None, "plane": 17, "unit": 21, "absolute": True, "abs_center": False, "feed": None}
     pos = np.zeros(3)

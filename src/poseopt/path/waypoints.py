@@ -1,4 +1,5 @@
-"""Waypoint CSV files: header ``x,y``, one waypoint a row, metres."""
+"""Waypoint CSV files: header ``x,y``, one waypoint a row, metres; and the text-file reading they
+share with NC programs."""
 
 from __future__ import annotations
 
@@ -13,19 +14,27 @@ from poseopt.errors import ScenarioError
 MAX_COORDINATE = 1e4  # [m] largest |x|, |y| of a waypoint
 
 
+def read_text_lines(path: Path, reading: str, text: str, encoding: str = "UTF-8") -> list[str]:
+    """The lines of a text file (UTF-8, a BOM allowed); unreadable, binary or otherwise encoded
+    content is a one-line :class:`ScenarioError`: "cannot read ``reading``", "not a text ``text``",
+    "not a ``encoding`` text ``text``"."""
+    name = str(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as err:
+        raise ScenarioError(name, "", f"cannot read {reading} ({err.strerror})") from None
+    if b"\0" in raw:
+        raise ScenarioError(name, "", f"not a text {text} (binary content)")
+    try:
+        return raw.decode("utf-8-sig").splitlines()
+    except UnicodeDecodeError:
+        raise ScenarioError(name, "", f"not a {encoding} text {text}") from None
+
+
 def read_waypoints(path: Path) -> np.ndarray:
     """Read and check a waypoint CSV; every problem is a one-line :class:`ScenarioError`."""
     name = str(path)
-    try:
-        text = path.read_bytes()
-    except OSError as err:
-        raise ScenarioError(name, "", f"cannot read waypoint file ({err.strerror})") from None
-    if b"\0" in text:
-        raise ScenarioError(name, "", "not a text CSV file (binary content)")
-    try:
-        lines = text.decode("utf-8-sig").splitlines()
-    except UnicodeDecodeError:
-        raise ScenarioError(name, "", "not a UTF-8 text CSV file") from None
+    lines = read_text_lines(path, "waypoint file", "CSV file")
     rows = [(n, row) for n, row in enumerate(csv.reader(lines), start=1) if any(c.strip() for c in row)]
     if not rows:
         raise ScenarioError(name, "", "empty file: expected a header 'x,y' and at least two waypoints")
