@@ -115,7 +115,7 @@ class FeedLaw:
     @classmethod
     def plan(cls, path, feeds: np.ndarray, a_max: float, j_max: float) -> FeedLaw:
         starts, lengths, limits = zone_limits(path, feeds, a_max)
-        programmed = np.array([feeds[path.layout.segment_at(np.array([s]))[0]] for s in starts])
+        programmed = feeds[path.layout.segment_at(starts)]
         n = len(lengths)
         w = np.zeros(n + 1)  # junction feeds; at rest at both ends
         for j in range(n - 1):
