@@ -364,39 +364,9 @@ def _validate(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from poseopt.runtime.progress import progress
-    from poseopt.sweep import check_axes, read_sweep
-    from poseopt.sweep.run import run_sweep, write_sweep_csv
+    from poseopt.sweep.command import sweep_command
 
-    sweep = read_sweep(args.sweep)
-    args.out.mkdir(parents=True, exist_ok=True)
-    check_axes(sweep, args.out)
-    cases = sweep.cases()
-    done: dict = {}
-    bar = progress(range(len(cases)), desc="sweep: cases", unit="case")
-    ticks = iter(bar)
-
-    def said(case, summary, how) -> None:
-        next(ticks, None)
-        if summary.get("status") == "failed":
-            print(f"warning: {case.name}: failed: {summary.get('failure')}", file=sys.stderr)
-        if how == "computed again":
-            print(f"warning: {case.name}: its worker died; the case ran again elsewhere", file=sys.stderr)
-
-    try:
-        run_sweep(sweep, cases, args.out, done, scheduler=args.scheduler, workers=args.workers, on_done=said)
-    except KeyboardInterrupt:
-        target = write_sweep_csv(sweep, cases, done, args.out)
-        print(f"poseopt: interrupted: {len(done)} of {len(cases)} cases done, kept in {target}", file=sys.stderr)
-        return 130
-    target = write_sweep_csv(sweep, cases, done, args.out)
-    counts = {how: sum(1 for _, h in done.values() if h == how) for how in ("reused", "computed", "computed again")}
-    failed = sum(1 for s, _ in done.values() if s.get("status") == "failed")
-    print(
-        f"sweep {args.sweep}: {len(cases)} cases ({counts['computed'] + counts['computed again']} computed, "
-        f"{counts['reused']} reused, {failed} failed) -> {target}"
-    )
-    return 1 if failed else 0
+    return sweep_command(args.sweep, args.out, scheduler=args.scheduler, workers=args.workers)
 
 
 def main(argv: list[str] | None = None) -> int:
