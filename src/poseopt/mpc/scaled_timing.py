@@ -37,6 +37,11 @@ collocation equations of s would be equations in fixed variables only).  With ``
 time -- rest in the start pose -- lies the way back after the path's end, and the way back is
 weighted from the path's end on (:meth:`ScaledTiming._return_time`).  The duration is a result:
 the run ends when the path is done and the robot at rest.
+
+``finish = "duration"`` (a ``deadline``): the end time is the scenario's duration, fixed from the
+first step and never relaxed; no feed or progress reward (finishing early saves nothing), the
+holding power counts until the deadline as in C, and :meth:`ScaledTiming._on_time` keeps the
+rest of the path doable by then; a robot that waits is not a stall there.
 """
 
 from __future__ import annotations
