@@ -36,6 +36,13 @@ class MethodSpec:
     solve_offline: Solve | None = None  # --horizon full
     timing: str = "reference"  # "reference": follows the scenario's timing law; "optimised": its own
     receding: bool = False  # a receding-horizon run (minutes on the reference, where the others take seconds)
+    settings: tuple[str, ...] = ()  # the [methods.X] tables it reads (its own name where empty)
+
+    def reads(self, field: str) -> bool:
+        """Whether a scenario field (a dotted name) can change this method's result: every field
+        but the ``methods.X`` tables it does not read."""
+        parts = field.split(".")
+        return parts[0] != "methods" or len(parts) < 2 or parts[1] in (self.settings or (self.name,))
 
 
 def _c(method: str, offline: bool = False) -> Solve:
@@ -59,7 +66,13 @@ METHODS: dict[str, MethodSpec] = {
     "mppo": MethodSpec("mppo", "C: MPPO", "full", _c("mppo"), _c("mppo", offline=True), receding=True),
     # The same MPPO without the hexapod: separates what the horizon saves from what the hexapod saves.
     "mppo-3joint": MethodSpec(
-        "mppo-3joint", "C: MPPO, 3 joints", "reduced", _c("mppo-3joint"), _c("mppo-3joint", offline=True), receding=True
+        "mppo-3joint",
+        "C: MPPO, 3 joints",
+        "reduced",
+        _c("mppo-3joint"),
+        _c("mppo-3joint", offline=True),
+        receding=True,
+        settings=("mppo",),
     ),
     "smppo": MethodSpec(
         "smppo",
@@ -78,6 +91,7 @@ METHODS: dict[str, MethodSpec] = {
         ),
         timing="optimised",
         receding=True,
+        settings=("mppo", "smppo"),  # [methods.smppo] starts from [methods.mppo]
     ),
 }
 

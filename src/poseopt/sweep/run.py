@@ -151,7 +151,7 @@ def write_sweep_csv(sweep: Sweep, cases: list[Case], done: dict[str, tuple[dict[
             if case.name not in done:
                 continue
             summary = done[case.name][0]
-            row = [case.name, case.method, *(case.values[a] for a in axes)]
+            row = [case.name, case.method, *(case.values.get(a, "") for a in axes)]  # ("": not set for it)
             row += [repr(summary[c]) if isinstance(summary.get(c), float) else summary.get(c, "") for c in COLUMNS]
             writer.writerow([*row, str(Path("cases") / case.name)])
     os.replace(tmp, target)
