@@ -1,11 +1,12 @@
 """Sweep throughput with 1 and 2 Dask workers on this machine (issue 23's scale benchmark).
 
-usage: python benchmarks/sweep_throughput.py [--cases 8] [--method mppo]
+usage: python benchmarks/sweep_throughput.py [--cases 16] [--method mppo] [--first 10] [--step 0.5]
 
-A sweep of CASES durations of C (or another method) on the 0.6 m test path, run from scratch
-into a temporary folder with ``--workers 1`` and then ``--workers 2``; prints both wall times
-(the local cluster's start included) and their ratio, and checks that both give the same
-energies to the last digit.
+A sweep of CASES durations (FIRST, FIRST + STEP, ... seconds) of C (or another method, with the
+reference's horizon settings) on the 0.6 m test path, run from scratch into a temporary folder
+with ``--workers 1`` and then ``--workers 2``; prints both wall times (the local cluster's start
+and each worker's imports included) and their ratio, and checks that both give the same energies
+to the last digit.
 """
 
 from __future__ import annotations
@@ -23,17 +24,18 @@ SHORT = "x,y\n1.40,0.70\n1.55,0.70\n1.70,0.70\n1.70,0.85\n1.70,1.00\n"
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument("--cases", type=int, default=8)
+    parser.add_argument("--cases", type=int, default=16)
     parser.add_argument("--method", default="mppo")
+    parser.add_argument("--first", type=float, default=10.0, help="[s] the first case's duration")
+    parser.add_argument("--step", type=float, default=0.5, help="[s] between the cases' durations")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         (folder / "p.csv").write_text(SHORT)
         (folder / "s.toml").write_text(
             'base = "paper"\n[path]\nwaypoints = "p.csv"\n[timing]\nduration = 4.0\nramp = 0.5\n'
-            "[methods.mppo]\nhorizon = 10\n"
         )
-        durations = ", ".join(f"{3.0 + 0.25 * i:g}" for i in range(args.cases))
+        durations = ", ".join(f"{args.first + args.step * i:g}" for i in range(args.cases))
         (folder / "sweep.toml").write_text(
             f'scenario = "s.toml"\nmethods = ["{args.method}"]\n[axes]\n"timing.duration" = [{durations}]\n'
         )

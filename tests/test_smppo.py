@@ -299,7 +299,7 @@ def test_a_stall_makes_the_next_quarter_horizon_move_on(short):
     assert np.all(nlp.unpack(lbx)[0][: quarter - 1, -1, 2 * n] <= 0.0)
 
 
-@pytest.mark.parametrize("duration", [3.0, 4.0])
+@pytest.mark.parametrize("duration", [2.2, 3.0, 4.0])  # 2.2 s: the ramped law at 0.35 m/s, near feed_max
 def test_finish_duration_is_done_in_time_and_spends_no_more_than_c(short, tmp_path, duration):
     """finish = "duration": D done by the scenario's duration (at rest from then), its timing law
     free, spending no more than C with the ramped law over the same duration -- the question a

@@ -7,6 +7,12 @@ from __future__ import annotations
 import contextlib
 import csv
 import io
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -111,3 +117,122 @@ def test_a_bad_sweep_file_is_one_line_and_exit_2(tmp_path, text, words):
     code, _, err = _main(["sweep", str(tmp_path / "sweep.toml"), "--out", str(tmp_path / "out")])
     assert code == 2 and err.count("\n") == 1 and words in err and str(tmp_path / "sweep.toml") in err
     assert not (tmp_path / "out" / "sweep.csv").exists()
+
+
+def test_the_sweep_draws_its_front_and_writes_a_self_contained_report(swept):
+    folder = swept[0]
+    report = (folder / "out" / "report.html").read_text()
+    assert (folder / "out" / "energy_cycle_time.png").stat().st_size > 10_000
+    assert "data:image/png;base64," in report and "http" not in report.replace("http-equiv", "")
+    assert report.count("<tr>") >= 4 + 2  # every case, and the front of each series
+    for row in _rows(folder):  # each case's energy spent, as the front table and case table show it
+        spent = float(row["energy_J"]) - float(row["energy_potential_change_J"])
+        assert row["case"] in report and f"{spent:.1f}" in report
+    rows = {(r["method"], r["timing.duration"]): r for r in _rows(folder)}
+    c3, c4 = (rows["mppo", d] for d in ("3.0", "4.0"))
+    cost = (float(c3["energy_J"]) - float(c3["energy_potential_change_J"])) - (
+        float(c4["energy_J"]) - float(c4["energy_potential_change_J"])
+    )  # / 1 s: C's two points, the faster one the dearer
+    assert (
+        f"C: MPPO (over duration): 3.00 s, {float(c3['energy_J']) - float(c3['energy_potential_change_J']):.1f} J, {cost:.1f} J/s to the next"
+        in swept[2]
+    )
+    assert "knee" not in swept[2]  # (two points a series: no knee)
+
+
+def _sweep_process(folder: Path, *extra: str) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "poseopt", "sweep", str(folder / "sweep.toml"), "--out", str(folder / "out")]
+    return subprocess.Popen([*cmd, *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for(condition, timeout: float = 120.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        found = condition()
+        if found:
+            return found
+        time.sleep(0.02)
+    raise AssertionError("timed out")
+
+
+def _short_sweep(folder: Path, durations: list[float]) -> None:
+    from conftest import write_short_scenario
+
+    scenario = write_short_scenario(folder)
+    values = ", ".join(repr(d) for d in durations)
+    (folder / "sweep.toml").write_text(
+        f'scenario = "{scenario.name}"\nmethods = ["mppo"]\n[axes]\n"timing.duration" = [{values}]\n'
+    )
+
+
+def test_a_worker_killed_mid_case_loses_nothing_the_case_runs_again(swept, tmp_path):
+    """SIGKILL of the worker running the first case: the sweep finishes every case, says that one
+    ran again, and its energy is the one the undisturbed sweep computed."""
+    _short_sweep(tmp_path, [3.0, 4.0])
+    proc = _sweep_process(tmp_path, "--workers", "2")
+
+    def started():
+        files = sorted((tmp_path / "out" / "cases").glob("000-*/attempts.txt"))
+        return files and files[0].read_text().strip() and files[0]
+
+    attempts = _wait_for(started)
+    os.kill(int(attempts.read_text().split()[-1]), signal.SIGKILL)
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    assert len(attempts.read_text().splitlines()) == 2 and "the case ran again elsewhere" in err
+    assert "2 cases (2 computed, 0 reused, 0 failed)" in out
+    undisturbed = {r["timing.duration"]: r["energy_J"] for r in _rows(swept[0]) if r["method"] == "mppo"}
+    assert {r["timing.duration"]: r["energy_J"] for r in _rows(tmp_path)} == undisturbed
+
+
+def test_ctrl_c_keeps_the_finished_cases_and_the_next_run_reuses_them(tmp_path):
+    _short_sweep(tmp_path, [3.0, 3.25, 3.5, 3.75, 4.0, 4.25])
+    proc = _sweep_process(tmp_path, "--workers", "1")
+    _wait_for(lambda: list((tmp_path / "out" / "cases").glob("*/summary.json")))
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and "interrupted" in err, err
+    kept = _rows(tmp_path)
+    finished = sorted(p.parent.name for p in (tmp_path / "out" / "cases").glob("*/summary.json"))
+    assert 1 <= len(kept) < 6 and sorted(r["case"] for r in kept) == finished
+    code, out, _ = _main(["sweep", str(tmp_path / "sweep.toml"), "--out", str(tmp_path / "out"), "--workers", "2"])
+    assert code == 0 and f"({6 - len(kept)} computed, {len(kept)} reused, 0 failed)" in out
+
+
+def test_a_cluster_of_dask_scheduler_and_dask_worker_gives_the_local_energies(swept, tmp_path):
+    """`dask scheduler` and `dask worker` on loopback, the sweep sent there with --scheduler: the same
+    energies, to the last digit, as on the LocalCluster (determinism across execution engines)."""
+    dask = str(Path(sys.executable).parent / "dask")
+    info = tmp_path / "scheduler.json"
+    common = ["--no-dashboard"]
+    scheduler = subprocess.Popen(
+        [dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--scheduler-file", str(info), *common],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    worker = None
+    try:
+        address = _wait_for(lambda: info.exists() and json.loads(info.read_text() or "{}").get("address"))
+        worker = subprocess.Popen(
+            [dask, "worker", address, "--nworkers", "2", "--nthreads", "1", *common],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        folder = tmp_path / "remote"
+        folder.mkdir()
+        (folder / "short.csv").write_text((swept[0] / "short.csv").read_text())
+        (folder / "short.toml").write_text((swept[0] / "short.toml").read_text())
+        (folder / "sweep.toml").write_text((swept[0] / "sweep.toml").read_text())
+        code, out, err = _main(
+            ["sweep", str(folder / "sweep.toml"), "--out", str(folder / "out"), "--scheduler", address]
+        )
+        assert code == 0 and "4 cases (4 computed, 0 reused, 0 failed)" in out, err
+        pids = {p.read_text().split()[-1] for p in (folder / "out" / "cases").glob("*/attempts.txt")}
+        assert str(os.getpid()) not in pids  # (run by the cluster's workers, not here)
+        local = [(r["method"], r["timing.duration"], r["energy_J"]) for r in _rows(swept[0])]
+        assert [(r["method"], r["timing.duration"], r["energy_J"]) for r in _rows(folder)] == local
+    finally:
+        for proc in (worker, scheduler):
+            if proc is not None:
+                proc.terminate()
+                proc.wait(timeout=60)

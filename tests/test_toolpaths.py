@@ -234,6 +234,29 @@ def test_the_feed_law_on_one_line_is_the_closed_form(tmp_path):
     assert timing.evaluate(timing.duration / 2)[1] == pytest.approx(v)
 
 
+@pytest.mark.parametrize("override", [0.5, 1.5])
+def test_the_feed_override_scales_every_cutting_feed_and_keeps_the_closed_form(tmp_path, override):
+    """The line of the closed-form test at an override k: F -> k F in the closed form; a G0 move
+    keeps rapid_feed; D's bound is the overridden program."""
+    from poseopt.methods.registry import program_feed
+
+    (tmp_path / "line.nc").write_text("G0 X0 Y0\nG0 X10\nG1 X300 F6000\n")
+    (tmp_path / "s.toml").write_text(
+        'base = "paper"\n[path]\ngcode = "line.nc"\norigin = [1.5, 0.8]\n[timing]\nmax_acceleration = 0.5\n'
+        f"max_jerk = 2.0\nrapid_feed = 0.05\nfeed_override = {override}\n"
+    )
+    scenario = poseopt.load_scenario(tmp_path / "s.toml")
+    layout = scenario.path.layout
+    assert list(layout.feeds(0.05, override)) == [0.05, pytest.approx(0.1 * override, rel=1e-15)]
+    bound = program_feed(scenario)
+    assert bound.at(np.array([0.005, 0.2])) == pytest.approx([0.05, 0.1 * override], rel=1e-15)
+    # the law's cruise on the cutting line is k F, reached exactly
+    timing = scenario.timing
+    t = np.linspace(0.0, timing.duration, 40001)
+    s, sd, _ = timing.evaluate(t)
+    assert sd.max() == pytest.approx(0.1 * override, rel=1e-9) and np.all(sd[s < 0.01 - 1e-9] <= 0.05 + 1e-12)
+
+
 def test_the_reference_is_blended_by_the_rule_and_unblended_at_zero(paper, tmp_path):
     """The built-in path: its six corners blended within 2 mm, the deviation 2 mm each; with
     blend_tolerance = 0 it is the spline through the waypoints again (the sharp reference)."""

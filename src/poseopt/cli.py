@@ -358,7 +358,8 @@ def _validate(args: argparse.Namespace) -> int:
     _warn_path(scenario, list(METHODS))
     joints = " and ".join(f"{r.n}-joint" for r in robots)
     print(f"{scenario.source}: ok: {describe_path(scenario.path)}")
-    print(f"  timing: {describe_timing(scenario.timing, scenario.timing_spec['law'])}")
+    spec = scenario.timing_spec
+    print(f"  timing: {describe_timing(scenario.timing, spec['law'], spec.get('feed_override', 1.0))}")
     print(f"  every path point within reach of the {joints} robot")
     return 0
 

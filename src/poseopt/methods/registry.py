@@ -103,7 +103,7 @@ def program_feed(scenario) -> ProgramFeed | None:
     if layout is None:
         return None
     rapid = scenario.timing_spec.get("rapid_feed", FeedOptions.rapid_feed)
-    return ProgramFeed.of(layout, rapid)
+    return ProgramFeed.of(layout, rapid, scenario.timing_spec.get("feed_override", FeedOptions.feed_override))
 
 
 __all__ = ["METHODS", "MethodSpec"]

@@ -103,6 +103,8 @@ class ScaledTiming:
         self.rest_from: float | None = None  # [s] the end and rest are required from this time on
         self.done_from: float | None = None  # [s] the path is done (s = L) from this time on
         self.loss = 0.0  # [J] drive losses of the applied intervals
+        self.hold_loss = 0.0  # [J] what holding their poses at rest would have lost
+        self.feed_square = 0.0  # [m^2/s] the integral of sd^2 over them
         self.travelled = 0.0  # [m] s reached
         self.slow_since: float | None = None  # [s] since when the feed has been below STALL_FEED
         if deadline is not None:  # the end time is the scenario's, fixed from the start (no feed reward)
@@ -122,8 +124,8 @@ class ScaledTiming:
         if self.deadline is not None:  # the hold time after the horizon, as C's
             remaining = self.deadline - (t0 + nlp.N * settings.h)
         progress = settings.progress_weight
-        if progress is None and self.deadline is not None:  # the end time is fixed: finishing early
-            progress = 0.0  # saves no holding time (the bounds of _on_time keep the end reachable)
+        if progress is None and self.deadline is not None:
+            progress = self._put_off_cost(x, t0)
         if progress is None:  # what a metre of the rest of the path costs, at least: the holding
             # power at the highest feed, or the loss per metre so far if that is more
             progress = max(
@@ -167,15 +169,36 @@ class ScaledTiming:
             lbx = self._on_time(lbx, ubx, t0)
         return p, lbx, ubx
 
+    def _put_off_cost(self, x: np.ndarray, t0: float) -> float:
+        """finish = "duration": what each metre left at the horizon's end costs [J/m].  Finishing
+        early saves nothing (the holding time until the deadline is fixed), but a metre put off
+        must be made up at a higher feed later: with the motion's losses c sd^2 (c [J s/m^2] the
+        losses beyond holding so far over the integral of sd^2 so far), the rest's losses
+        c (L - s)^2 / (T - t) grow by 2 c v per metre put off, v the feed the rest needs.  Without
+        it the horizon puts progress off against the bound of :meth:`_on_time` and dashes at the end
+        (seen on a 0.6 m path in 2.2 s: 0.32 m/s, then 0.4 m/s for the last 0.2 s)."""
+        if self.feed_square <= 0.0 or self.travelled <= MIN_TRAVEL:
+            return 0.0
+        c = max(self.loss - self.hold_loss, 0.0) / self.feed_square
+        left = self.deadline - t0
+        need = (self.path.length - x[self.i_s]) / left if left > self.settings.h else self.settings.feed_max
+        return 2.0 * c * min(need, self.settings.feed_max)
+
     def _on_time(self, lbx: np.ndarray, ubx: np.ndarray, t0: float) -> np.ndarray:
         """finish = "duration": at every interval's end, the path left must be doable by the deadline
         at ON_TIME_FEED of the highest feed (s >= L - that feed x the time left): the horizon cannot
-        put off so much that the end becomes infeasible when it comes into view."""
+        put off so much that the end becomes infeasible when it comes into view.  Where the timing
+        law D starts from is ahead of no more than that (a cycle time near L / feed_max), the bound
+        is the law's s(t) instead: the law's motion, which C follows, stays a feasible point of D's
+        problem at every step."""
         nlp, settings, length = self.nlp, self.settings, self.path.length
         lo, lo_u = nlp.unpack(lbx)
         hi, _ = nlp.unpack(ubx)
-        left = self.deadline - nlp.collocation_times(t0)[:, -1]
+        ends = nlp.collocation_times(t0)[:, -1]
+        left = self.deadline - ends
         wanted = length - ON_TIME_FEED * settings.feed_max * np.maximum(left, 0.0)
+        if self.start_law is not None:
+            wanted = np.minimum(wanted, self.start_law.s(ends))
         lo[:, -1, self.i_s] = np.minimum(np.maximum(lo[:, -1, self.i_s], wanted), hi[:, -1, self.i_s])
         return nlp.pack(lo, lo_u)
 
@@ -331,6 +354,10 @@ class ScaledTiming:
         """Keep the loss per metre of path so far (the progress weight), and stop a stalled run
         (not with ``finish = "duration"``: there the robot may wait, and the end is always in reach)."""
         self.loss += interval_energy(self.nlp, states, controls, part=1)
+        if self.deadline is not None:
+            nlp, weights = self.nlp, self.settings.h * np.asarray(self.nlp.colloc.B)
+            self.hold_loss += sum(w * self.holding_power(q) for w, q in zip(weights, states[1:, : nlp.n]))
+            self.feed_square += float(weights @ states[1:, self.i_s + 1] ** 2)
         s, sd = states[-1, self.i_s], states[-1, self.i_s + 1]
         self.travelled = s
         if s >= self.path.length - END_TOL or sd > STALL_FEED or self.deadline is not None:

@@ -45,11 +45,12 @@ class PathLayout:
         """Index of the segment each s lies on."""
         return np.clip(np.searchsorted(self.starts, np.asarray(s, float), side="right") - 1, 0, len(self.segments) - 1)
 
-    def feeds(self, rapid_feed: float) -> np.ndarray:
-        """Each segment's programmed feed [m/s] (rapids at ``rapid_feed``; NaN where none)."""
+    def feeds(self, rapid_feed: float, override: float = 1.0) -> np.ndarray:
+        """Each segment's programmed feed [m/s], times the feed ``override`` (rapids at
+        ``rapid_feed``; NaN where none)."""
         return np.array(
             [
-                rapid_feed if g.origin.rapid else (np.nan if g.origin.feed is None else g.origin.feed)
+                rapid_feed if g.origin.rapid else (np.nan if g.origin.feed is None else override * g.origin.feed)
                 for g in self.segments
             ]
         )
@@ -107,9 +108,9 @@ class ProgramFeed:
     feeds: np.ndarray  # [m/s] each segment's
 
     @classmethod
-    def of(cls, layout: PathLayout, rapid_feed: float) -> ProgramFeed | None:
+    def of(cls, layout: PathLayout, rapid_feed: float, override: float = 1.0) -> ProgramFeed | None:
         """None where the path programs no feed at all."""
-        feeds = layout.feeds(rapid_feed)
+        feeds = layout.feeds(rapid_feed, override)
         if np.all(np.isnan(feeds)):
             return None
         return cls(np.asarray(layout.starts, float), np.where(np.isnan(feeds), np.inf, feeds))

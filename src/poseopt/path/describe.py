@@ -31,14 +31,15 @@ def describe_path(path: ReferencePath) -> str:
     return f"path {path.length:.4f} m, {layout.programmed_length:.4f} m programmed; " + "; ".join(parts)
 
 
-def describe_timing(timing, law: str) -> str:
+def describe_timing(timing, law: str, override: float = 1.0) -> str:
     """'ramped: 45 s, feed 0.186 m/s' or 'feed: 12.3 s feed-limited, ...'."""
     if law == "feed":
+        at = f" at {override:.0%} feed override" if override != 1.0 else ""
         limits = timing.zone_limits
         programmed = timing.programmed[np.isfinite(timing.programmed)]
         slowed = np.sum(timing.zone_limits < programmed - 1e-12) if len(programmed) == len(limits) else 0
         return (
-            f'law "feed": {timing.duration:.4g} s feed-limited (programmed feeds {programmed.min():.3g}-'
+            f'law "feed": {timing.duration:.4g} s feed-limited (programmed feeds{at} {programmed.min():.3g}-'
             f"{programmed.max():.3g} m/s, planned up to {timing.feed:.3g} m/s; {slowed} of {len(limits)} zones "
             f"slowed by curvature; a <= {timing.max_acceleration:g} m/s^2, jerk <= {timing.max_jerk:g} m/s^3)"
         )

@@ -113,6 +113,9 @@ class FeedOptions:
     max_jerk: float = setting(10.0, "m/s^3", gt=0.0, doc="path jerk limit of feed changes")
     rapid_feed: float = setting(0.4, "m/s", gt=0.0, doc="the feed of G0 moves")
     feed: float | None = setting(None, "m/s", gt=0.0, doc="the feed where the path programs none (unset: an error)")
+    feed_override: float = setting(
+        1.0, ge=0.01, le=2.0, doc="the control's feed override: every cutting feed (not G0) times this"
+    )
 
     def problem(self, path=None) -> tuple[str, str] | None:
         """(field, message) where a path segment has no feed and ``feed`` is unset."""
@@ -133,9 +136,9 @@ class FeedOptions:
     def build(self, path):
         from poseopt.path.feed import FeedLaw
 
-        feeds = path.layout.feeds(self.rapid_feed)
+        feeds = path.layout.feeds(self.rapid_feed, self.feed_override)
         if self.feed is not None:
-            feeds = np.where(np.isnan(feeds), self.feed, feeds)
+            feeds = np.where(np.isnan(feeds), self.feed_override * self.feed, feeds)
         return FeedLaw.plan(path, feeds, self.max_acceleration, self.max_jerk)
 
 

@@ -81,7 +81,7 @@ def fig_path_feed(results: Sequence[Result], rapid_feed: float | None = None) ->
     s_t, sd_t, _ = timing.evaluate(t)
     if layout is not None:
         rapid = rapid_feed if rapid_feed is not None else scenario.timing_spec.get("rapid_feed", 0.4)
-        feeds = layout.feeds(rapid)
+        feeds = layout.feeds(rapid, scenario.timing_spec.get("feed_override", 1.0))
         if np.any(np.isfinite(feeds)):
             edges = np.append(layout.starts, path.length)
             ax_feed.stairs(

@@ -30,16 +30,38 @@ def sweep_command(source: str, out: Path, scheduler: str | None = None, workers:
         run_sweep(sweep, cases, out, done, scheduler=scheduler, workers=workers, on_done=said)
     except KeyboardInterrupt:
         target = write_sweep_csv(sweep, cases, done, out)
+        write_front(sweep, out)
         print(f"poseopt: interrupted: {len(done)} of {len(cases)} cases done, kept in {target}", file=sys.stderr)
         return 130
     target = write_sweep_csv(sweep, cases, done, out)
+    report = write_front(sweep, out)
     counts = {how: sum(1 for _, h in done.values() if h == how) for how in ("reused", "computed", "computed again")}
     failed = sum(1 for s, _ in done.values() if s.get("status") == "failed")
     print(
         f"sweep {source}: {len(cases)} cases ({counts['computed'] + counts['computed again']} computed, "
-        f"{counts['reused']} reused, {failed} failed) -> {target}"
+        f"{counts['reused']} reused, {failed} failed) -> {target}, {report}"
     )
     return 1 if failed else 0
+
+
+def write_front(sweep, out: Path) -> Path:
+    """The energy-cycle-time figure and report.html of ``out/sweep.csv``; the front printed."""
+    from poseopt.report.sweep_page import fig_energy_cycle_time, front_rows, pair_rows, write_sweep_report
+    from poseopt.sweep.front import read_rows, same_cycle_time, series_of
+
+    rows = read_rows(out / "sweep.csv")
+    series = series_of(rows, list(sweep.axes), out)
+    pairs = same_cycle_time(rows, list(sweep.axes), out)
+    fig_energy_cycle_time(series, out)
+    for where, _, c, _, d, change, _ in pair_rows(pairs):
+        print(f"  at the same cycle time ({where}): C {c} J, D {d} J ({change})")
+    for label, time, spent, cost, knee, *_ in front_rows(series):
+        print(
+            f"  {label}: {time} s, {spent} J"
+            + (f", {cost} J/s to the next" if cost else "")
+            + (f" ({knee})" if knee else "")
+        )
+    return write_sweep_report(series, pairs, rows, out, sweep.source, Path(sweep.source).read_text())
 
 
 __all__ = ["sweep_command"]

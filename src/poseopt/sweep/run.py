@@ -134,6 +134,11 @@ def run_sweep(
         client.close()
         if cluster is not None:
             cluster.close()
+        for case in todo:  # (interrupted: the cases a worker finished, their results not received here)
+            folder = out / "cases" / case.name
+            summary = None if case.name in done else finished_summary(folder / "case.toml", case.method, folder)
+            if summary is not None:
+                done[case.name] = (summary, "computed")
 
 
 COLUMNS = ("energy_J", "energy_potential_change_J", "duration_s", "status")

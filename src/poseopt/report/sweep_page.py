@@ -1,0 +1,192 @@
+"""A sweep's energy-cycle-time figure and its report page (self-contained HTML, like compare's)."""
+
+from __future__ import annotations
+
+import base64
+import html
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from matplotlib.figure import Figure
+
+from poseopt.report.figures import COLORS, save
+from poseopt.report.files import write_atomic
+from poseopt.report.html import versions
+
+if TYPE_CHECKING:
+    from poseopt.sweep.front import Pair, Series
+
+STYLES = ("-", "--", ":", "-.")
+MARKERS = ("o", "s", "^", "D", "v")
+
+
+def fig_energy_cycle_time(series: list[Series], folder: Path, title: str = "") -> list[Path]:
+    """Energy spent (E - dV) against cycle time: every case as a marker (hollow: not usable), each
+    series' front as a line, its knee ringed; the cycle-time axis' value beside each point of a
+    series that another axis traces (lambda of the paper's D)."""
+    fig = Figure(figsize=(8.0, 5.2), layout="constrained")
+    ax = fig.add_subplot()
+    seen: dict[str, int] = {}
+    for s in series:
+        k = seen[s.method] = seen.get(s.method, -1) + 1
+        color = COLORS.get(s.method, "k")
+        style, marker = STYLES[k % len(STYLES)], MARKERS[k % len(MARKERS)]
+        good = [p for p in s.points if p.usable]
+        bad = [p for p in s.points if not p.usable]
+        ax.plot(
+            [p.cycle_time_s for p in s.front],
+            [p.spent_J for p in s.front],
+            style,
+            color=color,
+            label=s.label,
+        )
+        ax.plot([p.cycle_time_s for p in good], [p.spent_J for p in good], marker, color=color, ms=5, ls="none")
+        if bad:
+            ax.plot(
+                [p.cycle_time_s for p in bad],
+                [p.spent_J for p in bad],
+                marker,
+                mfc="none",
+                color=color,
+                ms=7,
+                ls="none",
+                label=f"{s.label}: not usable ({', '.join(sorted({_why(p) for p in bad}))})",
+            )
+        if s.knee is not None:
+            ax.plot(s.knee.cycle_time_s, s.knee.spent_J, "o", ms=14, mfc="none", color=color, mew=1.5)
+        if s.axis and s.axis != "timing.duration":
+            prefix = {"methods.smppo.feed_weight": "λ = ", "timing.feed_override": "× "}.get(s.axis, "")
+            for p in s.points:
+                ax.annotate(
+                    prefix + p.value, (p.cycle_time_s, p.spent_J), textcoords="offset points", xytext=(5, 4), fontsize=7
+                )
+    ax.set_xlabel("cycle time [s]")
+    ax.set_ylabel("energy spent E - dV [J]")
+    ax.set_title(title or "Energy against cycle time (line: the front; ring: its knee)", fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    return save(fig, folder, "energy_cycle_time")
+
+
+def _why(p) -> str:
+    return p.status if p.status not in ("ok", "degraded") else "limits exceeded"
+
+
+def front_rows(series: list[Series]) -> list[list[str]]:
+    """The front table: series, cycle time, energy spent, marginal cost to the next point, knee."""
+    rows = []
+    for s in series:
+        costs = s.marginal_cost()
+        for i, p in enumerate(s.front):
+            cost = f"{costs[i]:.1f}" if i < len(costs) else ""
+            rows.append(
+                [
+                    s.label,
+                    f"{p.cycle_time_s:.2f}",
+                    f"{p.spent_J:.1f}",
+                    cost,
+                    "knee" if p is s.knee else "",
+                    p.value,
+                    p.case,
+                ]
+            )
+    return rows
+
+
+def pair_rows(pairs: list[Pair]) -> list[list[str]]:
+    """C against D with finish = "duration" at the same cycle time."""
+    rows = []
+    for p in pairs:
+        where = ", ".join(f"{k} = {v}" for k, v in p.values.items())
+        flags = [
+            f"{m} {x.status}" + (" (limits exceeded)" if x.violations else "") for m, x in (("C", p.c), ("D", p.d))
+        ]
+        rows.append(
+            [
+                where,
+                f"{p.c.cycle_time_s:.2f}",
+                f"{p.c.spent_J:.1f}",
+                f"{p.d.cycle_time_s:.2f}",
+                f"{p.d.spent_J:.1f}",
+                f"{-100 * p.saving:+.1f} %",
+                "; ".join(flags),
+            ]
+        )
+    return rows
+
+
+PAIR_COLUMNS = ("variant", "C: cycle time [s]", "C: spent [J]", "D: cycle time [s]", "D: spent [J]", "D - C", "status")
+FRONT_COLUMNS = ("series", "cycle time [s]", "spent E - dV [J]", "marginal cost [J/s]", "", "value", "case")
+
+
+def write_sweep_report(
+    series: list[Series],
+    pairs: list[Pair],
+    rows: list[dict[str, str]],
+    folder: Path,
+    source: str,
+    sweep_text: str,
+) -> Path:
+    """``report.html`` in the sweep's folder: the figure embedded, the front and every case."""
+    esc = html.escape
+    png = folder / "energy_cycle_time.png"
+    figure = ""
+    if png.exists():
+        data = base64.b64encode(png.read_bytes()).decode()
+        figure = f'<figure><img alt="energy_cycle_time" src="data:image/png;base64,{data}"></figure>'
+
+    def table(columns, body) -> str:
+        head = "".join(f"<th>{esc(c)}</th>" for c in columns)
+        cells = "".join("<tr>" + "".join(f"<td>{esc(str(c))}</td>" for c in r) + "</tr>" for r in body)
+        return f'<div class="wide"><table><thead><tr>{head}</tr></thead><tbody>{cells}</tbody></table></div>'
+
+    columns = list(rows[0]) if rows else []
+    same_time = ""
+    if pairs:
+        same_time = (
+            '<h2>At the same cycle time: C and D with finish = "duration"</h2>'
+            + table(PAIR_COLUMNS, pair_rows(pairs))
+            + "<p>C follows the timing law over the duration; D must be done by it, its timing law "
+            "free, with the least energy spent. The law's motion is a feasible point of D's problem, "
+            "so D should spend no more than C: <b>D &minus; C</b> is D's energy spent against C's.</p>"
+        )
+    info = "".join(f"<tr><td>{esc(k)}</td><td>{esc(v)}</td></tr>" for k, v in versions().items())
+    text = f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>poseopt sweep: {esc(source)}</title>
+<style>
+body {{ font-family: sans-serif; max-width: 1100px; margin: 2em auto; color: #222; }}
+table {{ border-collapse: collapse; font-size: 0.85em; }}
+td, th {{ border: 1px solid #bbb; padding: 0.2em 0.5em; text-align: right; white-space: nowrap; }}
+.wide {{ overflow-x: auto; }}
+td:first-child, th:first-child {{ text-align: left; }}
+figure {{ margin: 1.5em 0; }} img {{ max-width: 100%; }}
+pre {{ background: #f5f5f5; padding: 0.8em; overflow-x: auto; font-size: 0.8em; }}
+</style></head><body>
+<h1>poseopt sweep: {esc(Path(source).name)}</h1>
+<p>{len(rows)} cases of {esc(source)}; every case's result files are in <code>cases/</code>, one row
+each in <code>sweep.csv</code>.</p>
+<h2>Energy against cycle time</h2>
+{figure}
+<h2>The front</h2>
+{table(FRONT_COLUMNS, front_rows(series))}
+<p>Per series (one method, the same values of every axis but the one that sets the cycle time),
+the cases that no other case of the series beats in both cycle time and energy spent (E &minus; dV),
+among those that finished and held every limit. <b>Marginal cost</b>: the energy one more second
+of cycle time saves, from this point to the next slower one on the front, which is what a second
+cut from the cycle costs. <b>Knee</b>: the front point farthest below the straight line from its
+fastest to its slowest point, both axes scaled to [0, 1]: beyond it, more cycle time buys little.</p>
+{same_time}
+<h2>Every case</h2>
+{table(columns, [list(r.values()) for r in rows])}
+<h2>Sweep file</h2>
+<pre>{esc(sweep_text)}</pre>
+<h2>Versions</h2>
+<table>{info}</table>
+</body></html>
+"""
+    target = folder / "report.html"
+    write_atomic(target, text)
+    return target
+
+
+__all__ = ["fig_energy_cycle_time", "front_rows", "pair_rows", "write_sweep_report"]
