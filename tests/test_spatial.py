@@ -1,0 +1,183 @@
+"""Robots in 3-D from URDF: the composed cell (track + arm + stage + tool) against Pinocchio on
+the written robot.urdf -- inverse dynamics, mass matrix, gravity, TCP pose and Jacobians at random
+states to 1e-9 relative -- and facts of its own: M symmetric positive definite, g = -dV/dq, the
+stage locked at 0 is the sub-block of the full model, for the KUKA KR210 and a UR10."""
+
+from __future__ import annotations
+
+import math
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pin = pytest.importorskip("pinocchio")
+
+from poseopt.model.spatial import spatial_robot  # noqa: E402
+from poseopt.model.urdf import Body, Cell, Limits, Stage, Tool, Track, compose_urdf  # noqa: E402
+
+G = 9.81
+
+
+def _kr210_urdf() -> str:
+    import rtbdata
+
+    return (Path(rtbdata.__file__).parent / "xacro/kuka_description/kuka_kr210/urdf/kr210l150.urdf").read_text()
+
+
+def _ur10_urdf() -> str:
+    dist = metadata.distribution("example-robot-data")
+    return Path(
+        dist.locate_file("cmeel.prefix/share/example-robot-data/robots/ur_description/urdf/ur10_robot.urdf")
+    ).read_text()
+
+
+TOOL = Tool(Body(50.0, (0.0, 0.0, 0.15), (0.4, 0.4, 0.1)), (0.0, 0.0, 0.35))
+TRACK = Track(Limits(-0.5, 4.0, 1.0, 30000.0), Body(1000.0, (0.0, 0.0, 0.1), (50.0, 80.0, 100.0)))
+
+
+def kr210_cell(stage: bool = False) -> Cell:
+    efforts = {f"joint_a{i}": 1e4 for i in range(1, 7)}
+    return Cell(
+        _kr210_urdf(), "tool0", efforts, TOOL, TRACK, Stage() if stage else None, flange_rpy=(0.0, math.pi / 2, 0.0)
+    )
+
+
+def ur10_cell() -> Cell:
+    names = [
+        "shoulder_pan_joint",
+        "shoulder_lift_joint",
+        "elbow_joint",
+        "wrist_1_joint",
+        "wrist_2_joint",
+        "wrist_3_joint",
+    ]
+    return Cell(
+        _ur10_urdf(),
+        "tool0",
+        dict.fromkeys(names, 330.0),
+        Tool(Body(5.0), (0.0, 0.0, 0.1)),
+        TRACK,
+        mount=(0.0, 0.0, 0.5),
+    )
+
+
+CELLS = {"kr210": lambda: kr210_cell(), "kr210-stage": lambda: kr210_cell(stage=True), "ur10": ur10_cell}
+
+
+@pytest.fixture(scope="module", params=list(CELLS))
+def composed(request):
+    urdf = compose_urdf(CELLS[request.param]())
+    model = pin.buildModelFromXML(urdf)
+    model.gravity.linear = np.array([0.0, 0.0, -G])
+    return urdf, spatial_robot(urdf, G), model
+
+
+def _states(robot, n_samples=5, seed=0):
+    rng = np.random.default_rng(seed)
+    lo, hi = np.maximum(robot.lower, -np.pi), np.minimum(robot.upper, np.pi)
+    q = rng.uniform(lo, hi, (n_samples, robot.n))
+    return q, rng.normal(0, 1, q.shape), rng.normal(0, 2, q.shape)
+
+
+def _to_pin(model, robot, q):
+    """Pinocchio's configuration for ours (its joint order, by name)."""
+    out = np.zeros(model.nq)
+    for name, value in zip(robot.names, q):
+        out[model.idx_qs[model.getJointId(name)]] = value
+    return out
+
+
+def _from_pin(model, robot, v):
+    return np.array([v[model.idx_vs[model.getJointId(name)]] for name in robot.names])
+
+
+def _close(a, b, rel=1e-9):
+    scale = max(np.abs(b).max(), 1.0)
+    assert np.abs(np.asarray(a) - np.asarray(b)).max() <= rel * scale
+
+
+def test_every_joint_and_limit_of_the_composed_urdf(composed):
+    urdf, robot, model = composed
+    assert robot.names[0] == "track" and model.nq == robot.n
+    assert robot.joints[0].max_effort == 30000.0 and robot.joints[0].upper == 4.0
+    if "stage_x" in robot.names:
+        assert robot.names[-3:] == ["stage_x", "stage_y", "stage_z"] and robot.n == 10
+        assert all(j.max_effort == 3000.0 and j.upper == 0.05 for j in robot.joints[-3:])
+    assert model.existFrame("tcp") and model.existFrame("flange")
+
+
+def test_inverse_dynamics_mass_matrix_and_gravity_are_pinocchios(composed):
+    _, robot, model = composed
+    data = model.createData()
+    q, qd, qdd = _states(robot)
+    tau = robot.inverse_dynamics(q, qd, qdd)
+    for i in range(len(q)):
+        qp, vp, ap = (_to_pin(model, robot, x[i]) for x in (q, qd, qdd))
+        _close(tau[i], _from_pin(model, robot, pin.rnea(model, data, qp, vp, ap)))
+        m_pin = pin.crba(model, data, qp)
+        m_pin = np.triu(m_pin) + np.triu(m_pin, 1).T
+        order = [model.idx_vs[model.getJointId(n)] for n in robot.names]
+        _close(np.asarray(robot.mass_matrix(q[i])), m_pin[np.ix_(order, order)])
+        _close(
+            -np.asarray(robot.gravity(q[i])).ravel(),
+            _from_pin(model, robot, pin.computeGeneralizedGravity(model, data, qp)),
+        )
+
+
+def test_the_tcp_its_tool_axis_and_their_jacobians_are_pinocchios(composed):
+    _, robot, model = composed
+    data = model.createData()
+    frame = model.getFrameId("tcp")
+    q, _, _ = _states(robot, seed=1)
+    h = robot.tcp(q)
+    for i in range(len(q)):
+        qp = _to_pin(model, robot, q[i])
+        pin.framesForwardKinematics(model, data, qp)
+        pose = data.oMf[frame]
+        _close(h[i, :3], pose.translation)
+        _close(h[i, 3:], pose.rotation[:, 2])
+        jac = pin.computeFrameJacobian(model, data, qp, frame, pin.LOCAL_WORLD_ALIGNED)
+        order = [model.idx_vs[model.getJointId(n)] for n in robot.names]
+        linear, angular = jac[:3, order], jac[3:, order]
+        axis = pose.rotation[:, 2]
+        skew = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+        ours = np.asarray(robot.jacobian(q[i]))
+        _close(ours[:3], linear)
+        _close(ours[3:], -skew @ angular)  # d(axis)/dt = omega x axis
+
+
+def test_the_mass_matrix_is_symmetric_positive_definite_and_g_is_minus_dv_dq(composed):
+    _, robot, _ = composed
+    q, _, _ = _states(robot, seed=2)
+    for qi in q:
+        m = np.asarray(robot.mass_matrix(qi))
+        assert np.abs(m - m.T).max() <= 1e-12 * np.abs(m).max()
+        assert np.linalg.eigvalsh(m).min() > 0
+        step = 1e-6
+        dv = [
+            (robot.potential(qi + step * e)[0] - robot.potential(qi - step * e)[0]) / (2 * step)
+            for e in np.eye(robot.n)
+        ]
+        _close(np.asarray(robot.gravity(qi)).ravel(), -np.array(dv), rel=1e-6)
+
+
+def test_the_stage_locked_at_zero_is_the_sub_block_of_the_full_model():
+    urdf = compose_urdf(kr210_cell(stage=True))
+    full = spatial_robot(urdf, G)
+    locked = spatial_robot(urdf, G, locked=("stage_x", "stage_y", "stage_z"))
+    assert locked.n == 7 and locked.names == full.names[:7]
+    q, qd, qdd = _states(locked, seed=3)
+    pad = np.zeros((len(q), 3))
+    full_tau = full.inverse_dynamics(np.hstack([q, pad]), np.hstack([qd, pad]), np.hstack([qdd, pad]))
+    _close(locked.inverse_dynamics(q, qd, qdd), full_tau[:, :7])
+    _close(locked.tcp(q), full.tcp(np.hstack([q, pad])))
+
+
+def test_the_kr210s_links_weigh_what_the_urdf_says():
+    """The URDF's solid-CAD link masses (4.9 t, more than the real robot's 1.1 t) as shipped,
+    with the cell's carriage, spindle and (in the stage variant) the stage's 50 kg."""
+    model = pin.buildModelFromXML(compose_urdf(kr210_cell()))
+    total = sum(inertia.mass for inertia in model.inertias)
+    assert total == pytest.approx(4879.2654 + 1000.0 + 50.0, rel=1e-12)
