@@ -63,6 +63,11 @@ BAD = {
         None,
         ["robot.bodies.cart.mass", "must be a number"],
     ),
+    "feed override above 2": (
+        PAPER + '[timing]\nlaw = "feed"\nfeed = 0.1\nfeed_override = 2.5\n',
+        None,
+        ["timing.feed_override", "<= 2", "got 2.5"],
+    ),
     "bool as number": (PAPER + "[timing]\nduration = true\n", None, ["timing.duration", "must be a number"]),
     "nan mass": (PAPER + "[robot.bodies.link1]\nmass = nan\n", None, ["robot.bodies.link1.mass", "finite"]),
     "inf effort": (PAPER + "[robot.joints.rail]\nmax_effort = inf\n", None, ["robot.joints.rail.max_effort", "finite"]),

@@ -131,7 +131,7 @@ def test_the_sweep_draws_its_front_and_writes_a_self_contained_report(swept):
     rows = {(r["method"], r["timing.duration"]): r for r in _rows(folder)}
     c3, c4 = (rows["mppo", d] for d in ("3.0", "4.0"))
     spent3, spent4 = (float(c["energy_J"]) - float(c["energy_potential_change_J"]) for c in (c3, c4))
-    line = f"C: MPPO (over duration): 3.00 s, {spent3:.1f} J, {spent3 - spent4:.1f} J/s to the next"  # (1 s apart)
+    line = f"C: MPPO (over duration): 3.00 s, {spent3:.1f} J (dE/dT {spent4 - spent3:+.1f} J/s to the next"  # 1 s apart
     assert line in swept[2]
     assert "knee" not in swept[2]  # (two points a series: no knee)
 

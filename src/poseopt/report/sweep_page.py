@@ -73,20 +73,31 @@ def _why(p) -> str:
 
 
 def front_rows(series: list[Series]) -> list[list[str]]:
-    """The front table: series, cycle time, energy spent, marginal cost to the next point, knee."""
+    """Every point of every series: its axis value, cycle time, energy spent, dE/dT to the next
+    usable point, whether it is on the front (and the knee), the marginal cost to the next front
+    point, its status and case."""
     rows = []
     for s in series:
-        costs = s.marginal_cost()
-        for i, p in enumerate(s.front):
-            cost = f"{costs[i]:.1f}" if i < len(costs) else ""
+        usable = [p for p in s.points if p.usable]
+        slope = {
+            a.case: (b.spent_J - a.spent_J) / (b.cycle_time_s - a.cycle_time_s)
+            for a, b in zip(usable, usable[1:])
+            if b.cycle_time_s > a.cycle_time_s
+        }
+        costs = dict(zip((p.case for p in s.front), s.marginal_cost()))
+        on_front = {p.case for p in s.front}
+        for p in s.points:
+            where = ("front, knee" if p is s.knee else "front") if p.case in on_front else ""
             rows.append(
                 [
                     s.label,
+                    f"{s.axis.rsplit('.', 1)[-1]} = {p.value}" if s.axis not in ("", "timing.duration") else "",
                     f"{p.cycle_time_s:.2f}",
                     f"{p.spent_J:.1f}",
-                    cost,
-                    "knee" if p is s.knee else "",
-                    p.value,
+                    f"{slope[p.case]:+.1f}" if p.case in slope else "",
+                    where,
+                    f"{costs[p.case]:.1f}" if p.case in costs else "",
+                    _why(p) if not p.usable else p.status,
                     p.case,
                 ]
             )
@@ -116,7 +127,17 @@ def pair_rows(pairs: list[Pair]) -> list[list[str]]:
 
 
 PAIR_COLUMNS = ("variant", "C: cycle time [s]", "C: spent [J]", "D: cycle time [s]", "D: spent [J]", "D - C", "status")
-FRONT_COLUMNS = ("series", "cycle time [s]", "spent E - dV [J]", "marginal cost [J/s]", "", "value", "case")
+FRONT_COLUMNS = (
+    "series",
+    "value",
+    "cycle time [s]",
+    "spent E - dV [J]",
+    "dE/dT to the next [J/s]",
+    "",
+    "marginal cost [J/s]",
+    "status",
+    "case",
+)
 
 
 def write_sweep_report(
@@ -167,14 +188,18 @@ pre {{ background: #f5f5f5; padding: 0.8em; overflow-x: auto; font-size: 0.8em; 
 each in <code>sweep.csv</code>.</p>
 <h2>Energy against cycle time</h2>
 {figure}
-<h2>The front</h2>
+<h2>Every series and its front</h2>
 {table(FRONT_COLUMNS, front_rows(series))}
-<p>Per series (one method, the same values of every axis but the one that sets the cycle time),
-the cases that no other case of the series beats in both cycle time and energy spent (E &minus; dV),
-among those that finished and held every limit. <b>Marginal cost</b>: the energy one more second
-of cycle time saves, from this point to the next slower one on the front, which is what a second
-cut from the cycle costs. <b>Knee</b>: the front point farthest below the straight line from its
-fastest to its slowest point, both axes scaled to [0, 1]: beyond it, more cycle time buys little.</p>
+<p>A series is one method with the same values of every axis but the one that sets the cycle
+time. <b>dE/dT</b>: the change of energy spent (E &minus; dV) per second of cycle time to the next
+point of the series that finished within every limit (positive: the longer cycle costs more, the
+holding power over the extra time outweighing the slower motion). The <b>front</b>: the points
+no other point of the series beats in both cycle time and energy; a series whose energy only
+grows with the cycle time has its fastest usable point as its whole front. <b>Marginal
+cost</b>: the energy one more second of cycle time saves, from a front point to the next slower
+one, which is what a second cut from the cycle costs there. <b>Knee</b>: the front point
+farthest below the straight line from its fastest to its slowest point, both axes scaled to
+[0, 1]: beyond it, more cycle time buys little.</p>
 {same_time}
 <h2>Every case</h2>
 {table(columns, [list(r.values()) for r in rows])}

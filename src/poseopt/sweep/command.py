@@ -55,12 +55,12 @@ def write_front(sweep, out: Path) -> Path:
     fig_energy_cycle_time(series, out)
     for where, _, c, _, d, change, _ in pair_rows(pairs):
         print(f"  at the same cycle time ({where}): C {c} J, D {d} J ({change})")
-    for label, time, spent, cost, knee, *_ in front_rows(series):
-        print(
-            f"  {label}: {time} s, {spent} J"
-            + (f", {cost} J/s to the next" if cost else "")
-            + (f" ({knee})" if knee else "")
-        )
+    for label, value, time, spent, slope, front, _, status, _ in front_rows(series):
+        words = [f"dE/dT {slope} J/s to the next"] if slope else []
+        words += [front] if front else []
+        words += [status] if status not in ("ok", "degraded") else []
+        at = f", {value}" if value else ""
+        print(f"  {label}{at}: {time} s, {spent} J" + (f" ({'; '.join(words)})" if words else ""))
     return write_sweep_report(series, pairs, rows, out, sweep.source, Path(sweep.source).read_text())
 
 
