@@ -181,3 +181,59 @@ def test_the_kr210s_links_weigh_what_the_urdf_says():
     model = pin.buildModelFromXML(compose_urdf(kr210_cell()))
     total = sum(inertia.mass for inertia in model.inertias)
     assert total == pytest.approx(4879.2654 + 1000.0 + 50.0, rel=1e-12)
+
+
+def test_the_tool_axis_basis_is_a_right_handed_orthonormal_frame():
+    from poseopt.model.tool_axis import axis_basis
+
+    rng = np.random.default_rng(4)
+    for axis in [*rng.normal(size=(50, 3)), (0.0, 0.0, -1.0), (1.0, 0.0, 0.0), (1e-9, 1.0, 0.0)]:
+        frame = np.column_stack(axis_basis(np.asarray(axis)))
+        _close(frame.T @ frame, np.eye(3), rel=1e-14)
+        assert np.linalg.det(frame) == pytest.approx(1.0, abs=1e-14)
+        _close(frame[:, 0], np.asarray(axis) / np.linalg.norm(axis), rel=1e-14)
+    with pytest.raises(ValueError, match="direction"):
+        axis_basis(np.zeros(3))
+
+
+@pytest.mark.parametrize("stage", [False, True])
+def test_a_pose_is_found_for_a_tcp_and_tool_axis_and_the_rotation_about_the_axis_is_free(stage):
+    """Five constraints: from a perturbed pose, Gauss-Newton on the 5-row task reaches the TCP and
+    the axis of a known pose to 1e-10; the task Jacobian has rank 5, so n - 5 directions are
+    free (2 on the track-mounted KR210: the track and the rotation about the tool axis; 5 with
+    the stage) -- and moving along them keeps the TCP and the axis."""
+    from poseopt.model.tool_axis import axis_basis, solve_pose, tool_task
+
+    urdf = compose_urdf(kr210_cell(stage=stage))
+    robot, model = spatial_robot(urdf, G), pin.buildModelFromXML(urdf)
+    rng = np.random.default_rng(5)
+    task = tool_task(robot)
+    for _ in range(5):
+        target = np.array([1.0, 0.2, -0.6, 0.0, 1.0, 0.5, 0.0, 0.0, 0.0, 0.0][: robot.n]) + rng.uniform(
+            -0.3, 0.3, robot.n
+        )
+        h = robot.tcp(target)[0]
+        q, residual = solve_pose(robot, h[:3], h[3:], target + rng.uniform(-0.05, 0.05, robot.n))
+        assert residual < 1e-10
+        found = robot.tcp(q)[0]
+        _close(found[:3], h[:3], rel=1e-10)
+        assert found[3:] @ h[3:] == pytest.approx(1.0, abs=1e-12)  # the same direction
+        _, b1, b2 = axis_basis(h[3:])
+        jac = np.asarray(task(q, h[:3], b1, b2)[1])
+        singular = np.linalg.svd(jac, compute_uv=False)
+        assert len(singular) == 5 and singular.min() > 1e-3 * singular.max()
+        null = np.linalg.svd(jac)[2][5:].T  # (n, n - 5)
+        assert null.shape[1] == robot.n - 5
+        moved = robot.tcp(q + 1e-4 * null[:, 0])[0]  # first order: the task does not move
+        assert np.linalg.norm(moved[:3] - h[:3]) < 1e-6 and np.linalg.norm(moved[3:] - h[3:]) < 1e-6
+        # Pinocchio's angular velocity of the tcp frame for the free directions: along the axis
+        # only (it stays put), and not zero for all of them (the rotation about it is free)
+        qp = _to_pin(model, robot, q)
+        frame = model.getFrameId("tcp", pin.FrameType.BODY)
+        order = [model.idx_vs[model.getJointId(n)] for n in robot.names]
+        omega = (
+            pin.computeFrameJacobian(model, model.createData(), qp, frame, pin.LOCAL_WORLD_ALIGNED)[3:, order] @ null
+        )
+        along = h[3:] @ omega
+        assert np.abs(omega - np.outer(h[3:], along)).max() < 1e-9 * max(1.0, np.abs(omega).max())
+        assert np.abs(along).max() > 0.1

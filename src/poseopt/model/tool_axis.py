@@ -1,0 +1,69 @@
+"""The machining task in 3-D: the TCP on p(s) and the tool axis along a(s), the rotation about
+the tool axis free -- five constraints on a robot whose task coordinates are (TCP, tool axis)
+(``model/spatial.py``).
+
+With b1, b2 two unit vectors orthogonal to a (and to each other), the residual is
+
+    r(q) = [ p_tcp(q) - p ;  b1' z(q) ;  b2' z(q) ]          (5,)
+
+z the tool axis: zero exactly where the TCP is on p and z is parallel to a (the same direction,
+z' a > 0, is the branch the pose starts on).  Its Jacobian has five rows, and a robot of n joints
+keeps n - 5 free directions (the track and the rotation about the tool axis for a 6-axis arm on a
+track).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from poseopt.model.robot import Robot
+
+TASK_ROWS = 5
+
+
+def axis_basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(a, b1, b2): the unit tool axis and two unit vectors completing a right-handed frame.
+    b1 is the world axis least parallel to a, made orthogonal to it (Gram-Schmidt): a piecewise
+    constant choice, so along a path the basis turns with a and jumps only where another world
+    axis becomes the least parallel one (the residual's zero set is the same either side)."""
+    a = np.asarray(axis, float)
+    norm = np.linalg.norm(a)
+    if not np.isfinite(norm) or norm < 1e-12:
+        raise ValueError(f"a tool axis needs a direction, got {axis!r}")
+    a = a / norm
+    e = np.eye(3)[int(np.argmin(np.abs(a)))]
+    b1 = e - (e @ a) * a
+    b1 /= np.linalg.norm(b1)
+    return a, b1, np.cross(a, b1)
+
+
+def tool_task(robot: Robot) -> ca.Function:
+    """(q, p, b1, b2) -> (r, dr/dq): the residual above and its Jacobian (5 x n)."""
+    q = ca.SX.sym("q", robot.n)
+    p, b1, b2 = (ca.SX.sym(name, 3) for name in ("p", "b1", "b2"))
+    h = robot.forward_kinematics(q)
+    r = ca.vertcat(h[:3] - p, ca.dot(b1, h[3:]), ca.dot(b2, h[3:]))
+    return ca.Function("tool_task", [q, p, b1, b2], [r, ca.jacobian(r, q)], ["q", "p", "b1", "b2"], ["r", "J"])
+
+
+def solve_pose(
+    robot: Robot, position: np.ndarray, axis: np.ndarray, q0: np.ndarray, tol: float = 1e-10, max_iter: int = 50
+) -> tuple[np.ndarray, float]:
+    """A pose with the TCP at ``position`` and the tool axis along ``axis``, from ``q0`` by
+    Gauss-Newton steps q += J^+ (-r) (the minimum-norm step, eq. 4.4 with the 5-row task):
+    (q, |r|).  Joint limits are not enforced here."""
+    task = tool_task(robot)
+    a, b1, b2 = axis_basis(axis)
+    q = np.asarray(q0, float).copy()
+    for _ in range(max_iter):
+        r, jac = (np.asarray(x) for x in task(q, position, b1, b2))
+        r = r.ravel()
+        if np.linalg.norm(r) < tol:
+            break
+        q = q - np.linalg.pinv(jac) @ r
+    r = np.asarray(task(q, position, b1, b2)[0]).ravel()
+    return q, float(np.linalg.norm(r))
+
+
+__all__ = ["TASK_ROWS", "axis_basis", "solve_pose", "tool_task"]
