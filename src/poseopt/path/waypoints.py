@@ -32,34 +32,48 @@ def read_text_lines(path: Path, reading: str, text: str, encoding: str = "UTF-8"
 
 
 def read_waypoints(path: Path) -> np.ndarray:
-    """Read and check a waypoint CSV; every problem is a one-line :class:`ScenarioError`."""
+    """Read and check a planar waypoint CSV (header ``x,y``); every problem is a one-line
+    :class:`ScenarioError`."""
+    return read_table(path, (("x", "y"),))[1]
+
+
+def read_table(path: Path, headers: tuple[tuple[str, ...], ...]) -> tuple[tuple[str, ...], np.ndarray]:
+    """A waypoint CSV whose header is one of ``headers`` (its first three or two columns the
+    coordinates [m]): (the header, the rows).  Every problem is a one-line :class:`ScenarioError`:
+    no file, not text, a wrong header, a row of the wrong length, a non-numeric or non-finite
+    cell, a coordinate beyond +-MAX_COORDINATE, a point repeating the one before it, fewer than
+    two points."""
     name = str(path)
     lines = read_text_lines(path, "waypoint file", "CSV file")
     rows = [(n, row) for n, row in enumerate(csv.reader(lines), start=1) if any(c.strip() for c in row)]
+    expected = " or ".join(repr(",".join(h)) for h in headers)
     if not rows:
-        raise ScenarioError(name, "", "empty file: expected a header 'x,y' and at least two waypoints")
+        raise ScenarioError(name, "", f"empty file: expected a header {expected} and at least two waypoints")
     line, head = rows[0]
-    if [c.strip().lower() for c in head] != ["x", "y"]:
-        raise ScenarioError(name, f"line {line}", f"header must be 'x,y', got {','.join(head)!r}")
-    points = []
+    header = tuple(c.strip().lower() for c in head)
+    if header not in headers:
+        raise ScenarioError(name, f"line {line}", f"header must be {expected}, got {','.join(head)!r}")
+    width, dims = len(header), 3 if "z" in header else 2
+    points: list[tuple[float, ...]] = []
     for line, row in rows[1:]:
-        if len(row) != 2:
-            raise ScenarioError(name, f"line {line}", f"expected 2 cells (x,y), got {len(row)}")
+        if len(row) != width:
+            raise ScenarioError(name, f"line {line}", f"expected {width} cells ({','.join(header)}), got {len(row)}")
         try:
-            x, y = (float(c) for c in row)
+            values = tuple(float(c) for c in row)
         except ValueError:
             raise ScenarioError(name, f"line {line}", f"non-numeric cell in {','.join(row)!r}") from None
-        if not (math.isfinite(x) and math.isfinite(y)):
+        if not all(math.isfinite(v) for v in values):
             raise ScenarioError(name, f"line {line}", "coordinates must be finite numbers (metres)")
-        if (
-            max(abs(x), abs(y)) > MAX_COORDINATE
-        ):  # (a robot cell is metres; beyond this the path's arithmetic overflows)
+        where = values[:dims]
+        if max(abs(v) for v in where) > MAX_COORDINATE:  # (a robot cell is metres; beyond this the
+            # path's arithmetic overflows)
+            shown = ", ".join(f"{v:g}" for v in where)
             raise ScenarioError(
-                name, f"line {line}", f"coordinates must be within +-{MAX_COORDINATE:g} m, got ({x:g}, {y:g})"
+                name, f"line {line}", f"coordinates must be within +-{MAX_COORDINATE:g} m, got ({shown})"
             )
-        if points and (x, y) == points[-1]:
-            raise ScenarioError(name, f"line {line}", f"waypoint ({x}, {y}) repeats the one before it")
-        points.append((x, y))
+        if points and where == points[-1][:dims]:
+            raise ScenarioError(name, f"line {line}", f"waypoint {where} repeats the one before it")
+        points.append(values)
     if len(points) < 2:
         raise ScenarioError(name, "", f"a path needs at least 2 waypoints, got {len(points)}")
-    return np.array(points)
+    return header, np.array(points)

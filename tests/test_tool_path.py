@@ -1,0 +1,67 @@
+"""3-D tool paths: the workpiece frame's rotation (R = Rz Ry Rx), points and axes placed by it,
+the default tool axis (the frame's -z), a(s) a unit vector through the waypoints' axes, and bad
+files as one line."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from poseopt.errors import ScenarioError
+from poseopt.path.tool_path import Frame, read_tool_path
+
+
+def test_the_frame_rotation_is_rz_ry_rx_and_orthonormal():
+    frame = Frame((1.0, 2.0, 3.0), (0.3, -0.4, 1.2))
+    r = frame.rotation
+    assert np.allclose(r.T @ r, np.eye(3), atol=1e-15) and np.linalg.det(r) == pytest.approx(1.0)
+    yaw_only = Frame(rpy=(0.0, 0.0, math.pi / 2)).rotation
+    assert np.allclose(yaw_only @ [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], atol=1e-15)  # x turns into y
+    pitch_only = Frame(rpy=(0.0, math.pi / 2, 0.0)).rotation
+    assert np.allclose(pitch_only @ [0.0, 0.0, 1.0], [1.0, 0.0, 0.0], atol=1e-15)  # z turns into x
+    # composition order: roll first, then pitch, then yaw (about the world's axes)
+    roll, pitch, yaw = frame.rpy
+    expected = Frame(rpy=(0, 0, yaw)).rotation @ Frame(rpy=(0, pitch, 0)).rotation @ Frame(rpy=(roll, 0, 0)).rotation
+    assert np.allclose(r, expected, atol=1e-15)
+
+
+def test_points_and_axes_are_placed_by_the_frame(tmp_path):
+    (tmp_path / "p.csv").write_text("x,y,z\n0,0,0\n0.1,0,0\n0.1,0.1,0\n")
+    frame = Frame((1.5, 0.0, 0.8), (0.0, 0.0, math.pi / 2))
+    path = read_tool_path(tmp_path / "p.csv", frame)
+    assert np.allclose(path.position.waypoints, [[1.5, 0, 0.8], [1.5, 0.1, 0.8], [1.4, 0.1, 0.8]], atol=1e-15)
+    assert np.allclose(path.axis(np.linspace(0, path.length, 7)), [0.0, 0.0, -1.0], atol=1e-15)  # the frame's -z
+    on = path.position.position(path.position.waypoint_s)  # the spline passes through every waypoint
+    assert np.allclose(on, path.position.waypoints, atol=1e-9) and path.length > 0.2  # (and rounds the corner)
+
+
+def test_the_tool_axis_is_a_unit_vector_through_the_waypoints_axes(tmp_path):
+    rows = ["x,y,z,i,j,k"] + [f"{0.05 * n},0,0,{math.sin(0.1 * n)},0,{-2 * math.cos(0.1 * n)}" for n in range(6)]
+    (tmp_path / "p.csv").write_text("\n".join(rows) + "\n")
+    path = read_tool_path(tmp_path / "p.csv")
+    s = np.linspace(0, path.length, 101)
+    assert np.allclose(np.linalg.norm(path.axis(s), axis=1), 1.0, atol=1e-14)
+    expected = np.array([[math.sin(0.1 * n), 0, -2 * math.cos(0.1 * n)] for n in range(6)])
+    expected /= np.linalg.norm(expected, axis=1, keepdims=True)
+    assert np.allclose(path.axis(path.position.waypoint_s), expected, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "text,words",
+    [
+        ("x,y\n0,0\n1,0\n", "header must be 'x,y,z' or 'x,y,z,i,j,k'"),
+        ("x,y,z\n0,0,0\n1,0\n", "line 3: expected 3 cells"),
+        ("x,y,z,i,j,k\n0,0,0,0,0,-1\n0.1,0,0,0,0,0\n", "waypoint 2: the tool axis (i, j, k) must not be zero"),
+        ("x,y,z,i,j,k\n0,0,0,0,0,-1\n0.1,0,0,0,0,1\n", "the tool axis turns by 180.0 deg"),
+        ("x,y,z\n0,0,0\n0,0,0\n", "repeats the one before it"),
+        ("x,y,z\n0,0,nan\n1,0,0\n", "finite"),
+    ],
+    ids=["planar header", "short row", "zero axis", "axis flips", "repeated point", "nan"],
+)
+def test_a_bad_3d_waypoint_file_is_one_line(tmp_path, text, words):
+    (tmp_path / "p.csv").write_text(text)
+    with pytest.raises(ScenarioError) as err:
+        read_tool_path(tmp_path / "p.csv")
+    assert words in str(err.value) and "\n" not in str(err.value) and "p.csv" in str(err.value)
