@@ -131,8 +131,11 @@ def test_the_sweep_draws_its_front_and_writes_a_self_contained_report(swept):
     rows = {(r["method"], r["timing.duration"]): r for r in _rows(folder)}
     c3, c4 = (rows["mppo", d] for d in ("3.0", "4.0"))
     spent3, spent4 = (float(c["energy_J"]) - float(c["energy_potential_change_J"]) for c in (c3, c4))
-    line = f"C: MPPO (over duration): 3.00 s, {spent3:.1f} J (dE/dT {spent4 - spent3:+.1f} J/s to the next"  # 1 s apart
-    assert line in swept[2]
+    if spent4 < spent3:  # (C's two points 1 s apart: a front of both, and what the second saves)
+        assert f"front of C: MPPO (over duration): 3.00 s, {spent3:.1f} J (saves {spent3 - spent4:.1f} J" in swept[2]
+    else:  # (the longer cycle dearer: the front is the faster point alone)
+        assert f"front of C: MPPO (over duration): 3.00 s, {spent3:.1f} J\n" in swept[2]
+    assert f"{spent4 - spent3:+.1f}" in report  # dE/dT in the report's table
     assert "knee" not in swept[2]  # (two points a series: no knee)
 
 

@@ -45,7 +45,8 @@ def sweep_command(source: str, out: Path, scheduler: str | None = None, workers:
 
 
 def write_front(sweep, out: Path) -> Path:
-    """The energy-cycle-time figure and report.html of ``out/sweep.csv``; the front printed."""
+    """The energy-cycle-time figure and report.html of ``out/sweep.csv``; C against D at the same
+    cycle time and each series' front printed (every point is in the report)."""
     from poseopt.report.sweep_page import fig_energy_cycle_time, front_rows, pair_rows, write_sweep_report
     from poseopt.sweep.front import read_rows, same_cycle_time, series_of
 
@@ -55,12 +56,13 @@ def write_front(sweep, out: Path) -> Path:
     fig_energy_cycle_time(series, out)
     for where, _, c, _, d, change, _ in pair_rows(pairs):
         print(f"  at the same cycle time ({where}): C {c} J, D {d} J ({change})")
-    for label, value, time, spent, slope, front, _, status, _ in front_rows(series):
-        words = [f"dE/dT {slope} J/s to the next"] if slope else []
-        words += [front] if front else []
-        words += [status] if status not in ("ok", "degraded") else []
+    for label, value, time, spent, _, front, cost, _, _ in front_rows(series):
+        if not front:
+            continue
+        words = [f"saves {cost} J per second more" if cost else "", "knee" if "knee" in front else ""]
+        words = [w for w in words if w]
         at = f", {value}" if value else ""
-        print(f"  {label}{at}: {time} s, {spent} J" + (f" ({'; '.join(words)})" if words else ""))
+        print(f"  front of {label}{at}: {time} s, {spent} J" + (f" ({'; '.join(words)})" if words else ""))
     return write_sweep_report(series, pairs, rows, out, sweep.source, Path(sweep.source).read_text())
 
 
