@@ -237,3 +237,33 @@ def test_a_pose_is_found_for_a_tcp_and_tool_axis_and_the_rotation_about_the_axis
         along = h[3:] @ omega
         assert np.abs(omega - np.outer(h[3:], along)).max() < 1e-9 * max(1.0, np.abs(omega).max())
         assert np.abs(along).max() > 0.1
+
+
+def test_the_kr210_cell_reaches_the_iso_path_in_its_test_plane_with_the_tool_axis_normal_to_it():
+    """The built-in cell's geometry: in the zero pose the tool points along +y (the flange frame
+    turned from tool0's x axis); the planar reference path placed in the test frame is followed
+    by Gauss-Newton poses along it, every joint within its range, the track following along."""
+    from poseopt.model.cells import KR210_JOINTS, TEST_FRAME, kr210_cell
+    from poseopt.model.tool_axis import solve_pose
+    from poseopt.path.iso9283 import iso9283_waypoints
+    from poseopt.path.spline import ReferencePath
+
+    robot = spatial_robot(compose_urdf(kr210_cell(dict.fromkeys(KR210_JOINTS, 1.0))), G)
+    h = robot.tcp(np.zeros(robot.n))[0]
+    _close(h[3:], [0.0, 1.0, 0.0], rel=1e-12)
+    assert abs(h[0]) < 1e-3 and h[1] > 2.0 and h[2] > 1.5  # (the URDF's offsets are sub-millimetre)
+    planar = iso9283_waypoints(center=(0.0, 0.0), cube_edge=1.0, spacing=0.05)
+    path = ReferencePath.from_waypoints(TEST_FRAME.points(np.c_[planar, np.zeros(len(planar))]))
+    axis = TEST_FRAME.directions(np.array([[0.0, 0.0, -1.0]]))[0]
+    _close(axis, [0.0, 1.0, 0.0], rel=1e-12)  # normal to the plane, into the wall
+    q = np.zeros(robot.n)
+    points = path.position(np.linspace(0.0, path.length, 120))
+    q[0] = points[0, 0]
+    poses = []
+    for p in points:
+        q, residual = solve_pose(robot, p, axis, q)
+        assert residual < 1e-9
+        poses.append(q)
+    poses = np.array(poses)
+    assert np.all(poses >= robot.lower) and np.all(poses <= robot.upper)
+    assert np.ptp(poses[:, 0]) > 0.5  # (the track moves: the minimum-norm steps share the motion)
