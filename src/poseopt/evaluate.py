@@ -101,18 +101,24 @@ def evaluate(
     )
 
 
+LIMIT_TOL = 1e-6  # an excess below this share of a limit (of a range's width) is the solvers' tolerance
+
+
 def limit_violations(traj: Trajectory, robot: Robot) -> dict[str, dict[str, float]]:
-    """Largest excess over each limit, per joint; only the limits that are exceeded."""
-    tol = 1e-9
+    """Largest excess over each limit, per joint; only the limits exceeded by more than LIMIT_TOL
+    of the limit (IPOPT's constraint tolerance on the dynamics is 1e-6 of the largest effort: an
+    excess of 2e-7 N over 3 kN is rounding, and which side of zero it falls on changes with the
+    CPU)."""
     out: dict[str, dict[str, float]] = {}
     checks = {
-        "position": np.maximum(traj.q - robot.upper, robot.lower - traj.q),
-        "speed": np.abs(traj.qd) - robot.max_speed,
-        "effort": np.abs(traj.tau) - robot.max_effort,
+        "position": (np.maximum(traj.q - robot.upper, robot.lower - traj.q), robot.upper - robot.lower),
+        "speed": (np.abs(traj.qd) - robot.max_speed, robot.max_speed),
+        "effort": (np.abs(traj.tau) - robot.max_effort, robot.max_effort),
     }
-    for kind, excess in checks.items():
+    for kind, (excess, limit) in checks.items():
         worst = excess.max(axis=0)
-        bad = {name: float(v) for name, v in zip(robot.names, worst) if v > tol * max(1.0, abs(v))}
+        scale = np.where(np.isfinite(limit), np.abs(limit), 1.0)
+        bad = {name: float(v) for name, v, c in zip(robot.names, worst, scale) if v > LIMIT_TOL * max(c, 1e-3)}
         if bad:
             out[kind] = bad
     return out
