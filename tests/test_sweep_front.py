@@ -18,6 +18,7 @@ def _p(t, e, status="ok", violations=0, case=""):
 def test_the_front_is_the_points_no_other_beats_in_both():
     points = [_p(10, 500), _p(12, 520), _p(14, 300), _p(20, 310), _p(25, 200), _p(11, 100, status="failed")]
     points.append(_p(13, 50, violations=1))  # faster and cheaper, but a limit exceeded: not on the front
+    points.append(Point("short", 30, 10, "degraded", 0, "", done=False))  # D stopped short of the end
     front = pareto(points)
     assert [(p.cycle_time_s, p.spent_J) for p in front] == [(10, 500), (14, 300), (25, 200)]
     for p in points:  # every usable point is on the front or beaten by one of it in both

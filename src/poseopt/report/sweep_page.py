@@ -69,7 +69,9 @@ def fig_energy_cycle_time(series: list[Series], folder: Path, title: str = "") -
 
 
 def _why(p) -> str:
-    return p.status if p.status not in ("ok", "degraded") else "limits exceeded"
+    if p.status not in ("ok", "degraded"):
+        return p.status
+    return "the path not done" if not p.done else "limits exceeded"
 
 
 def front_rows(series: list[Series]) -> list[list[str]]:

@@ -4,8 +4,8 @@ A *series* is one method with the same values of every axis but those that set t
 (``timing.duration`` for the methods that follow the timing law and for D with ``finish =
 "duration"``; ``methods.smppo.feed_weight``, lambda of eq. 6.10, for the paper's D, which chooses
 its own).  Its points are (cycle time, energy spent E - dV); a point is *usable* where the run
-finished (status "ok" or "degraded") and held every limit.  The front is the usable points that
-no other usable point of the series beats in both cycle time and energy; between two neighbours
+finished (status "ok" or "degraded"), reached the path's end and held every limit.  The front is
+the usable points that no other usable point of the series beats in both cycle time and energy; between two neighbours
 on it, the **marginal cost** is the energy one more second of cycle time saves,
 -(E_{i+1} - E_i) / (T_{i+1} - T_i) [J/s], and the **knee** is the front point farthest below the
 chord from its fastest to its slowest point, both scaled to [0, 1] (Satopaa et al.'s "Kneedle"),
@@ -35,10 +35,11 @@ class Point:
     status: str
     violations: int  # limit violations the run reports
     value: str  # the value of the series' cycle-time axis that gave it ("" where none)
+    done: bool = True  # the path done (D may stop short of it at max_duration)
 
     @property
     def usable(self) -> bool:
-        return self.status in USABLE and self.violations == 0
+        return self.status in USABLE and self.violations == 0 and self.done
 
 
 @dataclass(frozen=True)
@@ -142,7 +143,8 @@ def _point(row: dict[str, str], summary: dict[str, Any], axis: str) -> Point | N
     except (KeyError, ValueError):  # a failed case: no figures
         return None
     violations = summary.get("limit_violations") or []
-    return Point(row["case"], t, spent, row["status"], len(violations), row.get(axis, "") if axis else "")
+    done = summary.get("path_end_s", 0.0) is not None  # (None: D stopped before the path's end)
+    return Point(row["case"], t, spent, row["status"], len(violations), row.get(axis, "") if axis else "", done)
 
 
 def read_rows(csv_file: Path) -> list[dict[str, str]]:
