@@ -70,7 +70,9 @@ def _client(scheduler: str | None, workers: int | None):
     if address:
         return Client(address), None
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+    cluster = LocalCluster(  # (":0": its HTTP server on a free port, not 8787, which another sweep may hold)
+        n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0"
+    )
     return Client(cluster), cluster
 
 
