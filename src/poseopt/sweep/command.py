@@ -23,6 +23,8 @@ def sweep_command(source: str, out: Path, scheduler: str | None = None, workers:
         next(ticks, None)
         if summary.get("status") == "failed":
             print(f"warning: {case.name}: failed: {summary.get('failure')}", file=sys.stderr)
+        elif summary.get("path_end_s", 0.0) is None:
+            print(f"warning: {case.name}: the path was not done within the run (see max_duration)", file=sys.stderr)
         if how == "computed again":
             print(f"warning: {case.name}: its worker died; the case ran again elsewhere", file=sys.stderr)
 
