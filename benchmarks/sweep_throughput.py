@@ -6,13 +6,15 @@ A sweep of CASES durations (FIRST, FIRST + STEP, ... seconds) of C (or another m
 reference's horizon settings) on the 0.6 m test path, run from scratch into a temporary folder
 with ``--workers 1`` and then ``--workers 2``; prints both wall times (the local cluster's start
 and each worker's imports included) and their ratio, and checks that both give the same energies
-to the last digit.
+to the last digit; and each case's solve time alone (1 worker) and beside another (2 workers).
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import json
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -39,7 +41,7 @@ def main() -> None:
         (folder / "sweep.toml").write_text(
             f'scenario = "s.toml"\nmethods = ["{args.method}"]\n[axes]\n"timing.duration" = [{durations}]\n'
         )
-        times, energies = {}, {}
+        times, energies, case_times = {}, {}, {}
         for workers in (1, 2):
             out = folder / f"out{workers}"
             started = time.perf_counter()
@@ -47,9 +49,19 @@ def main() -> None:
             subprocess.run([*cmd, "--workers", str(workers)], check=True, capture_output=True)
             times[workers] = time.perf_counter() - started
             with open(out / "sweep.csv", newline="") as fh:
-                energies[workers] = [row["energy_J"] for row in csv.DictReader(fh)]
+                rows = list(csv.DictReader(fh))
+            energies[workers] = [row["energy_J"] for row in rows]
+            case_times[workers] = [
+                json.loads((out / row["folder"] / "summary.json").read_text())["solve_time_s"] for row in rows
+            ]
         print(f"{args.cases} cases of {args.method}: 1 worker {times[1]:.1f} s, 2 workers {times[2]:.1f} s, ")
         print(f"throughput ratio {times[1] / times[2]:.2f}; energies identical: {energies[1] == energies[2]}")
+        slower = statistics.median(b / a for a, b in zip(case_times[1], case_times[2]))
+        print(
+            f"a case's solve time, median: {statistics.median(case_times[1]):.1f} s alone, "
+            f"{statistics.median(case_times[2]):.1f} s beside another ({slower:.2f} x, case by case): "
+            f"a ratio of {2 / slower:.2f} is what two cores give at that speed"
+        )
 
 
 if __name__ == "__main__":

@@ -188,9 +188,9 @@ class ScaledTiming:
         """finish = "duration": at every interval's end, the path left must be doable by the deadline
         at ON_TIME_FEED of the highest feed (s >= L - that feed x the time left): the horizon cannot
         put off so much that the end becomes infeasible when it comes into view.  Where the timing
-        law D starts from is ahead of no more than that (a cycle time near L / feed_max), the bound
-        is the law's s(t) instead: the law's motion, which C follows, stays a feasible point of D's
-        problem at every step."""
+        law D starts from is behind that bound (a cycle time near L / feed_max, whose law needs
+        more than 80 % of feed_max), the bound is the law's s(t) instead: the law's motion, which
+        C follows, stays a feasible point of D's problem at every step."""
         nlp, settings, length = self.nlp, self.settings, self.path.length
         lo, lo_u = nlp.unpack(lbx)
         hi, _ = nlp.unpack(ubx)

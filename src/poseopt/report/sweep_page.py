@@ -33,14 +33,19 @@ def fig_energy_cycle_time(series: list[Series], folder: Path, title: str = "") -
         style, marker = STYLES[k % len(STYLES)], MARKERS[k % len(MARKERS)]
         good = [p for p in s.points if p.usable]
         bad = [p for p in s.points if not p.usable]
+        ax.plot(  # every usable point in the order of cycle time, thin; the front over it, thick
+            [p.cycle_time_s for p in good], [p.spent_J for p in good], style, color=color, lw=0.8, alpha=0.5
+        )
+        ax.plot([p.cycle_time_s for p in s.front], [p.spent_J for p in s.front], style, color=color, lw=2.5)
         ax.plot(
-            [p.cycle_time_s for p in s.front],
-            [p.spent_J for p in s.front],
-            style,
+            [p.cycle_time_s for p in good],
+            [p.spent_J for p in good],
+            marker,
             color=color,
+            ms=5,
+            ls="none",
             label=s.label,
         )
-        ax.plot([p.cycle_time_s for p in good], [p.spent_J for p in good], marker, color=color, ms=5, ls="none")
         if bad:
             ax.plot(
                 [p.cycle_time_s for p in bad],
@@ -56,13 +61,17 @@ def fig_energy_cycle_time(series: list[Series], folder: Path, title: str = "") -
             ax.plot(s.knee.cycle_time_s, s.knee.spent_J, "o", ms=14, mfc="none", color=color, mew=1.5)
         if s.axis and s.axis != "timing.duration":
             prefix = {"methods.smppo.feed_weight": "λ = ", "timing.feed_override": "× "}.get(s.axis, "")
-            for p in s.points:
+            for i, p in enumerate(s.points):  # (staggered: points of one cycle time stay apart)
                 ax.annotate(
-                    prefix + p.value, (p.cycle_time_s, p.spent_J), textcoords="offset points", xytext=(5, 4), fontsize=7
+                    prefix + p.value,
+                    (p.cycle_time_s, p.spent_J),
+                    textcoords="offset points",
+                    xytext=(6, -10 + 9 * (i % 3)),
+                    fontsize=7,
                 )
     ax.set_xlabel("cycle time [s]")
     ax.set_ylabel("energy spent E - dV [J]")
-    ax.set_title(title or "Energy against cycle time (line: the front; ring: its knee)", fontsize=10)
+    ax.set_title(title or "Energy against cycle time (thick: each series' front; ring: its knee)", fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
     return save(fig, folder, "energy_cycle_time")
