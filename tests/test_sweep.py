@@ -141,7 +141,13 @@ def test_the_sweep_draws_its_front_and_writes_a_self_contained_report(swept):
 
 def _sweep_process(folder: Path, *extra: str) -> subprocess.Popen:
     cmd = [sys.executable, "-m", "poseopt", "sweep", str(folder / "sweep.toml"), "--out", str(folder / "out")]
-    return subprocess.Popen([*cmd, *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(  # (SIGINT as a terminal's: a shell's background job ignores it, and so would this)
+        [*cmd, *extra],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
 
 
 def _wait_for(condition, timeout: float = 120.0):
