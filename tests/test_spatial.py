@@ -267,3 +267,26 @@ def test_the_kr210_cell_reaches_the_iso_path_in_its_test_plane_with_the_tool_axi
     poses = np.array(poses)
     assert np.all(poses >= robot.lower) and np.all(poses <= robot.upper)
     assert np.ptp(poses[:, 0]) > 0.5  # (the track moves: the minimum-norm steps share the motion)
+
+
+@pytest.mark.parametrize(
+    "change,words",
+    [
+        (lambda u: u.replace('type="revolute"', 'type="floating"', 1), "joint type 'floating' is not supported"),
+        (lambda u: u.replace("<robot", "<robot><link name='x'/></robot><robot", 1)[:40], "not a URDF"),
+    ],
+    ids=["floating joint", "not XML"],
+)
+def test_a_urdf_poseopt_cannot_use_is_one_line(change, words):
+    from poseopt.errors import ScenarioError
+
+    cell = kr210_cell()
+    bad = Cell(change(cell.arm_urdf), cell.flange_link, cell.efforts, cell.tool, cell.track, source="arm.urdf")
+    with pytest.raises(ScenarioError) as err:
+        compose_urdf(bad)
+    assert words in str(err.value) and "arm.urdf" in str(err.value) and "\n" not in str(err.value)
+    missing = Cell(cell.arm_urdf, cell.flange_link, {"joint_a1": 1.0}, cell.tool, source="arm.urdf")
+    with pytest.raises(ScenarioError, match="joint_a2: no effort limit"):
+        compose_urdf(missing)
+    with pytest.raises(ScenarioError, match="no link 'tool9'"):
+        compose_urdf(Cell(cell.arm_urdf, "tool9", cell.efforts, cell.tool, source="arm.urdf"))

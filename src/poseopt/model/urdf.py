@@ -175,6 +175,12 @@ def compose_urdf(cell: Cell) -> str:
                 for old in element.findall("inertial"):
                     element.remove(old)
                 _inertial(element, body)
+        if element.tag == "joint" and element.get("type") not in ("revolute", "continuous", "prismatic", "fixed"):
+            raise ScenarioError(
+                cell.source,
+                element.get("name", "joint"),
+                f"joint type {element.get('type')!r} is not supported (revolute, continuous, prismatic, fixed)",
+            )
         if element.tag == "joint" and element.get("type") in ("revolute", "continuous", "prismatic"):
             name = element.get("name")
             if name not in cell.efforts:
