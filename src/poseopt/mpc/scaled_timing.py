@@ -190,14 +190,20 @@ class ScaledTiming:
         put off so much that the end becomes infeasible when it comes into view.  Where the timing
         law D starts from is behind that bound (a cycle time near L / feed_max, whose law needs
         more than 80 % of feed_max), the bound is the law's s(t) instead: the law's motion, which
-        C follows, stays a feasible point of D's problem at every step."""
+        C follows, stays a feasible point of D's problem at every step.  Under the program's feed
+        (a bound on D's feed, ``program_feed``) the bound is the law's s(t) everywhere: the feed law
+        is the fastest motion below the program's F, so a D behind it cannot catch up (seen on the
+        bracket: behind it from 18 s on, 57 infeasible steps to the 22.95 s deadline, 9.2 kJ)."""
         nlp, settings, length = self.nlp, self.settings, self.path.length
         lo, lo_u = nlp.unpack(lbx)
         hi, _ = nlp.unpack(ubx)
         ends = nlp.collocation_times(t0)[:, -1]
         left = self.deadline - ends
         wanted = length - ON_TIME_FEED * settings.feed_max * np.maximum(left, 0.0)
-        if self.start_law is not None:
+        if self.start_law is not None and self.program_feed is not None:  # (the program's feed law is
+            # the fastest motion below its F: behind it, nothing catches up by the deadline)
+            wanted = self.start_law.s(ends)
+        elif self.start_law is not None:
             wanted = np.minimum(wanted, self.start_law.s(ends))
         lo[:, -1, self.i_s] = np.minimum(np.maximum(lo[:, -1, self.i_s], wanted), hi[:, -1, self.i_s])
         return nlp.pack(lo, lo_u)
