@@ -96,3 +96,53 @@ def test_series_split_by_method_and_by_every_axis_but_the_cycle_time(tmp_path):
         ({"timing.duration": "30.0"}, 700.0, 600.0),
     ]
     assert pairs[1].saving == pytest.approx(100.0 / 700.0, rel=1e-12)
+
+
+def test_groups_add_cases_and_a_method_is_not_multiplied_by_another_methods_settings(tmp_path):
+    from poseopt.sweep.spec import read_sweep
+
+    (tmp_path / "sweep.toml").write_text(
+        'scenario = "paper"\nmethods = ["mppo", "smppo"]\n[axes]\n"timing.duration" = [30.0, 45.0]\n'
+        '"methods.smppo.finish" = ["duration", "free"]\n'
+        '[[group]]\nmethods = ["smppo", "mppo"]\naxes = { "methods.smppo.feed_weight" = [100.0, 400.0] }\n'
+        '[[group]]\nmethods = ["mppo-3joint"]\naxes = { "methods.mppo.horizon" = [20, 40] }\n'
+    )
+    cases = read_sweep(tmp_path / "sweep.toml").cases()
+    got = [(c.method, tuple(sorted(c.values.items()))) for c in cases]
+    duration = "timing.duration"
+    assert got[:6] == [  # C once per duration (the finish axis is D's); D per duration and finish
+        ("mppo", ((duration, 30.0),)),
+        ("smppo", (("methods.smppo.finish", "duration"), (duration, 30.0))),
+        ("smppo", (("methods.smppo.finish", "free"), (duration, 30.0))),
+        ("mppo", ((duration, 45.0),)),
+        ("smppo", (("methods.smppo.finish", "duration"), (duration, 45.0))),
+        ("smppo", (("methods.smppo.finish", "free"), (duration, 45.0))),
+    ]
+    assert got[6:] == [  # the second group's C is the base scenario's once; mppo-3joint reads mppo's table
+        ("smppo", (("methods.smppo.feed_weight", 100.0),)),
+        ("mppo", ()),
+        ("smppo", (("methods.smppo.feed_weight", 400.0),)),
+        ("mppo-3joint", (("methods.mppo.horizon", 20),)),
+        ("mppo-3joint", (("methods.mppo.horizon", 40),)),
+    ]
+    assert len({c.name for c in cases}) == len(cases) and cases[7].data == {"name": cases[7].name, "base": "paper"}
+
+
+@pytest.mark.parametrize(
+    "text,words",
+    [
+        ('[[group]]\nmethods = ["ik"]\naxis = {}\n', "group[0].axis: unknown key (allowed: methods, axes)"),
+        ('[[group]]\nmethods = ["ik"]\n', "group[0].axes: missing"),
+        ('[[group]]\nmethods = ["slow"]\naxes = {}\n', "group[0].methods: must be a non-empty list"),
+        ('[[group]]\naxes = { "timing.duration" = [] }\n', 'group[0].axes."timing.duration": must be a non-empty list'),
+    ],
+    ids=["unknown key", "no axes", "unknown method", "empty axis"],
+)
+def test_a_bad_group_is_one_line(tmp_path, text, words):
+    from poseopt.errors import ScenarioError
+    from poseopt.sweep.spec import read_sweep
+
+    (tmp_path / "sweep.toml").write_text('scenario = "paper"\nmethods = ["ik"]\n' + text)
+    with pytest.raises(ScenarioError) as err:
+        read_sweep(tmp_path / "sweep.toml")
+    assert words in str(err.value) and "\n" not in str(err.value)
