@@ -8,7 +8,7 @@ import json
 
 import pytest
 
-from poseopt.sweep.front import Point, knee, pareto, same_cycle_time, series_of
+from poseopt.sweep.front import Point, knee, pareto, read_summaries, same_cycle_time, series_of
 
 
 def _p(t, e, status="ok", violations=0, case=""):
@@ -84,13 +84,13 @@ def test_series_split_by_method_and_by_every_axis_but_the_cycle_time(tmp_path):
         writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    series = {(s.method, tuple(s.fixed.items())): s for s in series_of(rows, axes, tmp_path)}
+    series = {(s.method, tuple(s.fixed.items())): s for s in series_of(rows, axes, read_summaries(rows, tmp_path))}
     assert set(series) == {("mppo", ()), ("smppo", (("methods.smppo.finish", "duration"),)), ("smppo", ())}
     free = series[("smppo", ())]
     assert free.axis == "methods.smppo.feed_weight" and [p.value for p in free.points] == ["400.0", "100.0"]
     assert [p.spent_J for p in series[("mppo", ())].front] == [900.0, 700.0]  # E - dV
     assert series[("smppo", (("methods.smppo.finish", "duration"),))].axis == "timing.duration"
-    pairs = same_cycle_time(rows, axes, tmp_path)  # C against D done by the same duration only
+    pairs = same_cycle_time(rows, axes, read_summaries(rows, tmp_path))  # C against D done by the same duration only
     assert [(p.values, p.c.spent_J, p.d.spent_J) for p in pairs] == [
         ({"timing.duration": "20.0"}, 900.0, 800.0),
         ({"timing.duration": "30.0"}, 700.0, 600.0),

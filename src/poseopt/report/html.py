@@ -43,6 +43,43 @@ def versions() -> dict[str, str]:
     return out
 
 
+STYLE = """<style>
+body { font-family: sans-serif; max-width: 1100px; margin: 2em auto; color: #222; }
+table { border-collapse: collapse; font-size: 0.85em; }
+td, th { border: 1px solid #bbb; padding: 0.2em 0.5em; text-align: right; white-space: nowrap; }
+.wide { overflow-x: auto; }
+td:first-child, th:first-child { text-align: left; }
+figure { margin: 1.5em 0; } img { max-width: 100%; }
+figcaption { font-size: 0.9em; color: #555; }
+pre { background: #f5f5f5; padding: 0.8em; overflow-x: auto; font-size: 0.8em; }
+</style>"""  # every report's page style (compare's and a sweep's)
+
+
+def html_table(columns: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    """A scrolling table of ``rows`` under ``columns``, every cell escaped."""
+    esc = html.escape
+    head = "".join(f"<th>{esc(c)}</th>" for c in columns)
+    body = "".join("<tr>" + "".join(f"<td>{esc(str(c))}</td>" for c in row) + "</tr>" for row in rows)
+    return f'<div class="wide"><table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>'
+
+
+def embedded_figure(png: Path, caption: str = "") -> str:
+    """``png`` as a <figure> with the image embedded (base64), "" where the file is missing."""
+    if not png.exists():
+        return ""
+    data = base64.b64encode(png.read_bytes()).decode()
+    below = f"<figcaption>{html.escape(caption)}</figcaption>" if caption else ""
+    return f'<figure><img alt="{html.escape(png.stem)}" src="data:image/png;base64,{data}">{below}</figure>'
+
+
+def versions_table() -> str:
+    """The versions of poseopt, Python and the numerical packages, as a table."""
+    esc = html.escape
+    return (
+        "<table>" + "".join(f"<tr><td>{esc(k)}</td><td>{esc(v)}</td></tr>" for k, v in versions().items()) + "</table>"
+    )
+
+
 def write_html_report(
     results: Sequence[Result], summaries: dict[str, dict[str, Any]], folder: Path, notes: Sequence[str] = ()
 ) -> Path:
@@ -50,19 +87,7 @@ def write_html_report(
     scenario = results[0].scenario
     paper = paper_applies(scenario)
     esc = html.escape
-    head = "".join(f"<th>{esc(c)}</th>" for c in COLUMNS)
-    body = "".join(
-        "<tr>" + "".join(f"<td>{esc(c)}</td>" for c in row) + "</tr>" for row in comparison_rows(summaries, paper=paper)
-    )
-    figures = []
-    for stem, caption in FIGURES.items():
-        png = folder / f"{stem}.png"
-        if png.exists():
-            data = base64.b64encode(png.read_bytes()).decode()
-            figures.append(
-                f'<figure><img alt="{esc(stem)}" src="data:image/png;base64,{data}">'
-                f"<figcaption>{esc(caption)}</figcaption></figure>"
-            )
+    figures = [embedded_figure(folder / f"{stem}.png", caption) for stem, caption in FIGURES.items()]
     status = "".join(
         f"<li><b>{esc(m)}</b>: status {esc(str(s.get('status', '-')))}, "
         f"solver {esc(json.dumps(s.get('solver_status', {})))}"
@@ -70,23 +95,13 @@ def write_html_report(
         + "</li>"
         for m, s in summaries.items()
     )
-    info = "".join(f"<tr><td>{esc(k)}</td><td>{esc(v)}</td></tr>" for k, v in versions().items())
     text = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>poseopt: {esc(scenario.name)}</title>
-<style>
-body {{ font-family: sans-serif; max-width: 1100px; margin: 2em auto; color: #222; }}
-table {{ border-collapse: collapse; font-size: 0.85em; }}
-td, th {{ border: 1px solid #bbb; padding: 0.2em 0.5em; text-align: right; white-space: nowrap; }}
-.wide {{ overflow-x: auto; }}
-td:first-child, th:first-child {{ text-align: left; }}
-figure {{ margin: 1.5em 0; }} img {{ max-width: 100%; }}
-figcaption {{ font-size: 0.9em; color: #555; }}
-pre {{ background: #f5f5f5; padding: 0.8em; overflow-x: auto; font-size: 0.8em; }}
-</style></head><body>
+{STYLE}</head><body>
 <h1>poseopt comparison: scenario {esc(scenario.name)}</h1>
 <p>{esc(scenario.description)} (source {esc(scenario.source)}, digest {esc(scenario.digest)}).</p>
 <h2>Energy and accuracy</h2>
-<div class="wide"><table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>
+{html_table(COLUMNS, comparison_rows(summaries, paper=paper))}
 <p><b>spent</b> = E &minus; dV, the energy really spent: what the drives lose, the headline (a
 machining cell repeats its task, and potential energy stored at the end is not spent); its share is
 of A's. E = the integral of P_w with regeneration, the paper's figure (the quadrature of the
@@ -100,7 +115,7 @@ drive's power at zero.</p>
 <h2>Scenario (merged)</h2>
 <pre>{esc(json.dumps(scenario.data, indent=2, sort_keys=True, default=str))}</pre>
 <h2>Versions</h2>
-<table>{info}</table>
+{versions_table()}
 </body></html>
 """
     target = folder / "report.html"

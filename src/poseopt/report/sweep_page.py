@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import base64
 import html
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -11,7 +10,7 @@ from matplotlib.figure import Figure
 
 from poseopt.report.figures import COLORS, save
 from poseopt.report.files import write_atomic
-from poseopt.report.html import versions
+from poseopt.report.html import STYLE, embedded_figure, html_table, versions_table
 
 if TYPE_CHECKING:
     from poseopt.sweep.front import Pair, Series
@@ -161,46 +160,26 @@ def write_sweep_report(
 ) -> Path:
     """``report.html`` in the sweep's folder: the figure embedded, the front and every case."""
     esc = html.escape
-    png = folder / "energy_cycle_time.png"
-    figure = ""
-    if png.exists():
-        data = base64.b64encode(png.read_bytes()).decode()
-        figure = f'<figure><img alt="energy_cycle_time" src="data:image/png;base64,{data}"></figure>'
-
-    def table(columns, body) -> str:
-        head = "".join(f"<th>{esc(c)}</th>" for c in columns)
-        cells = "".join("<tr>" + "".join(f"<td>{esc(str(c))}</td>" for c in r) + "</tr>" for r in body)
-        return f'<div class="wide"><table><thead><tr>{head}</tr></thead><tbody>{cells}</tbody></table></div>'
-
     columns = list(rows[0]) if rows else []
     same_time = ""
     if pairs:
         same_time = (
             '<h2>At the same cycle time: C and D with finish = "duration"</h2>'
-            + table(PAIR_COLUMNS, pair_rows(pairs))
+            + html_table(PAIR_COLUMNS, pair_rows(pairs))
             + "<p>C follows the timing law over the duration; D must be done by it, its timing law "
             "free, with the least energy spent. The law's motion is a feasible point of D's problem, "
             "so D should spend no more than C: <b>D &minus; C</b> is D's energy spent against C's.</p>"
         )
-    info = "".join(f"<tr><td>{esc(k)}</td><td>{esc(v)}</td></tr>" for k, v in versions().items())
     text = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>poseopt sweep: {esc(source)}</title>
-<style>
-body {{ font-family: sans-serif; max-width: 1100px; margin: 2em auto; color: #222; }}
-table {{ border-collapse: collapse; font-size: 0.85em; }}
-td, th {{ border: 1px solid #bbb; padding: 0.2em 0.5em; text-align: right; white-space: nowrap; }}
-.wide {{ overflow-x: auto; }}
-td:first-child, th:first-child {{ text-align: left; }}
-figure {{ margin: 1.5em 0; }} img {{ max-width: 100%; }}
-pre {{ background: #f5f5f5; padding: 0.8em; overflow-x: auto; font-size: 0.8em; }}
-</style></head><body>
+{STYLE}</head><body>
 <h1>poseopt sweep: {esc(Path(source).name)}</h1>
 <p>{len(rows)} cases of {esc(source)}; every case's result files are in <code>cases/</code>, one row
 each in <code>sweep.csv</code>.</p>
 <h2>Energy against cycle time</h2>
-{figure}
+{embedded_figure(folder / "energy_cycle_time.png")}
 <h2>Every series and its front</h2>
-{table(FRONT_COLUMNS, front_rows(series))}
+{html_table(FRONT_COLUMNS, front_rows(series))}
 <p>A series is one method with the same values of every axis but the one that sets the cycle
 time. <b>dE/dT</b>: the change of energy spent (E &minus; dV) per second of cycle time to the next
 point of the series that finished within every limit (positive: the longer cycle costs more, the
@@ -213,11 +192,11 @@ farthest below the straight line from its fastest to its slowest point, both axe
 [0, 1]: beyond it, more cycle time buys little.</p>
 {same_time}
 <h2>Every case</h2>
-{table(columns, [list(r.values()) for r in rows])}
+{html_table(columns, [list(r.values()) for r in rows])}
 <h2>Sweep file</h2>
 <pre>{esc(sweep_text)}</pre>
 <h2>Versions</h2>
-<table>{info}</table>
+{versions_table()}
 </body></html>
 """
     target = folder / "report.html"

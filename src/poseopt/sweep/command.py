@@ -50,11 +50,12 @@ def write_front(sweep, out: Path) -> Path:
     """The energy-cycle-time figure and report.html of ``out/sweep.csv``; C against D at the same
     cycle time and each series' front printed (every point is in the report)."""
     from poseopt.report.sweep_page import fig_energy_cycle_time, front_rows, pair_rows, write_sweep_report
-    from poseopt.sweep.front import read_rows, same_cycle_time, series_of
+    from poseopt.sweep.front import read_rows, read_summaries, same_cycle_time, series_of
 
     rows = read_rows(out / "sweep.csv")
-    series = series_of(rows, list(sweep.axes), out)
-    pairs = same_cycle_time(rows, list(sweep.axes), out)
+    summaries = read_summaries(rows, out)
+    series = series_of(rows, list(sweep.axes), summaries)
+    pairs = same_cycle_time(rows, list(sweep.axes), summaries)
     fig_energy_cycle_time(series, out)
     for where, _, c, _, d, change, _ in pair_rows(pairs):
         print(f"  at the same cycle time ({where}): C {c} J, D {d} J ({change})")

@@ -85,12 +85,13 @@ def knee(front: list[Point]) -> Point | None:
     return front[best] if gap[best] >= KNEE_GAP else None
 
 
-def series_of(rows: list[dict[str, str]], axes: list[str], folder: Path) -> list[Series]:
-    """The series of a sweep's rows (``sweep.csv``), with their fronts and knees."""
+def series_of(rows: list[dict[str, str]], axes: list[str], summaries: dict[str, dict[str, Any]]) -> list[Series]:
+    """The series of a sweep's rows (``sweep.csv``; ``summaries`` their cases' summary.json by
+    case, :func:`read_summaries`), with their fronts and knees."""
     groups: dict[tuple, list[tuple[str, dict[str, Any]]]] = {}
     for row in rows:
         fixed = tuple((a, row[a]) for a in axes if a not in CYCLE_AXES and row.get(a, "") != "")
-        groups.setdefault((row["method"], fixed), []).append((row, _summary(folder / row["folder"])))
+        groups.setdefault((row["method"], fixed), []).append((row, summaries[row["case"]]))
     out = []
     for (method, fixed), members in groups.items():
         varying = [a for a in CYCLE_AXES if a in axes and len({r.get(a, "") for r, _ in members}) > 1]
@@ -116,11 +117,11 @@ class Pair:
         return (self.c.spent_J - self.d.spent_J) / self.c.spent_J
 
 
-def same_cycle_time(rows: list[dict[str, str]], axes: list[str], folder: Path) -> list[Pair]:
+def same_cycle_time(rows: list[dict[str, str]], axes: list[str], summaries: dict[str, dict[str, Any]]) -> list[Pair]:
     """Every variant with a C case (``mppo``) and a D case that had to finish by the duration."""
     variants: dict[tuple, dict[str, Point]] = {}
     for row in rows:
-        summary = _summary(folder / row["folder"])
+        summary = summaries[row["case"]]
         method = "d" if row["method"] == "smppo" and summary.get("finish") == "duration" else row["method"]
         point = _point(row, summary, "")
         if point is not None and method in ("mppo", "d"):
@@ -129,11 +130,15 @@ def same_cycle_time(rows: list[dict[str, str]], axes: list[str], folder: Path) -
     return [Pair(dict(k), v["mppo"], v["d"]) for k, v in variants.items() if {"mppo", "d"} <= set(v)]
 
 
-def _summary(folder: Path) -> dict[str, Any]:
-    try:
-        return json.loads((folder / "summary.json").read_text())
-    except (OSError, ValueError):
-        return {}
+def read_summaries(rows: list[dict[str, str]], folder: Path) -> dict[str, dict[str, Any]]:
+    """Each row's case summary.json (read once), by case; {} where it cannot be read."""
+    out = {}
+    for row in rows:
+        try:
+            out[row["case"]] = json.loads((folder / row["folder"] / "summary.json").read_text())
+        except (OSError, ValueError):
+            out[row["case"]] = {}
+    return out
 
 
 def _point(row: dict[str, str], summary: dict[str, Any], axis: str) -> Point | None:
@@ -152,4 +157,15 @@ def read_rows(csv_file: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(fh))
 
 
-__all__ = ["CYCLE_AXES", "Pair", "Point", "Series", "knee", "pareto", "read_rows", "same_cycle_time", "series_of"]
+__all__ = [
+    "CYCLE_AXES",
+    "Pair",
+    "Point",
+    "Series",
+    "knee",
+    "pareto",
+    "read_rows",
+    "read_summaries",
+    "same_cycle_time",
+    "series_of",
+]
