@@ -12,6 +12,8 @@ matter).  Joints not listed as free are held at 0 (the stage of the robot withou
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
+
 import casadi as ca
 import numpy as np
 
@@ -64,7 +66,8 @@ def spatial_robot(urdf: str, gravity: float = 9.81, locked: tuple[str, ...] = ()
     potential = kd.get_total_mass() * gravity * kd.CoM_position(base, q)[2]
     kinetic = 0.5 * qd.T @ mass_matrix @ qd  # eq. (4.14)
 
-    frames = [_child(urdf, name) for name in names]
+    child = {j.get("name"): j.find("child").get("link") for j in ET.fromstring(urdf).findall("joint")}
+    frames = [child[name] for name in names]
     points = [kd.forward_kinematics(frame, base, q)[:3, 3] for frame in ("world", *frames, "flange", "tcp")]
     joints = tuple(Joint(name, kind, lim.lower, lim.upper, lim.max_speed, lim.max_effort) for name, kind, lim in specs)
     return Robot(
@@ -81,15 +84,6 @@ def spatial_robot(urdf: str, gravity: float = 9.81, locked: tuple[str, ...] = ()
         task_names=TASK_3D,
         locked=tuple((name, 0.0) for name in locked),
     )
-
-
-def _child(urdf: str, joint: str) -> str:
-    import xml.etree.ElementTree as ET
-
-    for element in ET.fromstring(urdf).findall("joint"):
-        if element.get("name") == joint:
-            return element.find("child").get("link")
-    raise KeyError(joint)
 
 
 __all__ = ["TASK_3D", "spatial_robot"]

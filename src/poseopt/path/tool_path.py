@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -60,13 +61,19 @@ class ToolPath:
     def length(self) -> float:
         return self.position.length
 
+    @cached_property
+    def _axis_spline(self):
+        """The cubic spline of the waypoints' axes over arc length (None: one axis throughout)."""
+        if np.all(self.axes == self.axes[0]):
+            return None
+        return make_interp_spline(self.position.waypoint_s, self.axes, k=min(3, len(self.axes) - 1))
+
     def axis(self, s: np.ndarray) -> np.ndarray:
         """The unit tool axis at s, (N, 3)."""
         s = np.clip(np.atleast_1d(np.asarray(s, float)), 0.0, self.length)
-        if len(self.axes) == 1 or np.all(self.axes == self.axes[0]):
+        if self._axis_spline is None:
             return np.repeat(self.axes[:1], len(s), axis=0)
-        k = min(3, len(self.axes) - 1)
-        raw = make_interp_spline(self.position.waypoint_s, self.axes, k=k)(s)
+        raw = self._axis_spline(s)
         return raw / np.linalg.norm(raw, axis=1, keepdims=True)
 
 
