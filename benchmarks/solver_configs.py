@@ -99,11 +99,11 @@ SETTINGS = frozenset(f.name for f in dataclasses.fields(SMPPOSettings))
 MPPO_SETTINGS = frozenset(f.name for f in dataclasses.fields(MPPOSettings))
 
 
-def setup(method: str, options: dict):
-    """The reference scenario's horizon NLP, task and start state for ``method`` ("mppo",
-    "mppo-3joint" or "smppo"), with the configuration's MPPO settings; and the IPOPT options that
-    are left."""
-    sc = poseopt.load_scenario("paper")
+def setup(method: str, options: dict, scenario: str = "paper"):
+    """The scenario's (default: the reference's) horizon NLP, task and start state for ``method``
+    ("mppo", "mppo-3joint" or "smppo"), with the configuration's MPPO settings; and the IPOPT
+    options that are left."""
+    sc = poseopt.load_scenario(scenario)
     settings = {k: v for k, v in options.items() if k in SETTINGS}
     options = {k: v for k, v in options.items() if k not in SETTINGS}
     sc = dataclasses.replace(
@@ -118,7 +118,7 @@ def setup(method: str, options: dict):
         task = FixedTiming(nlp, sc.path, sc.timing)
         x0 = np.concatenate([q0, np.zeros(robot.n)])
     else:
-        nlp = build_horizon_nlp(robot, sc.drives, sc.smppo, sc.path)
+        nlp = build_horizon_nlp(robot, sc.drives_for(robot), sc.smppo, sc.path)
         task = ScaledTiming(nlp, sc.path, sc.smppo)
         x0 = np.concatenate([q0, np.zeros(robot.n), [0.0, 0.0]])
     return nlp, task, x0, options

@@ -1,8 +1,8 @@
 """Where a receding-horizon run's CPU time goes under real-time iterations (the default solver).
 
-usage: python benchmarks/step_breakdown.py [--method mppo|smppo|mppo-3joint] [--steps K] [KEY=VALUE ...]
+usage: python benchmarks/step_breakdown.py [--method mppo|smppo|mppo-3joint] [--scenario S] [--steps K] [KEY=VALUE ...]
 
-Runs the first K steps (default: the whole task) of the reference scenario with the default
+Runs the first K steps (default: the whole task) of the scenario S (default: the reference) with the default
 settings (KEY=VALUE pairs override MPPO settings, e.g. ``derivatives=interpreted`` or
 ``infeasible_retry_every=1``, or else are IPOPT options; numbers are read as numbers) and splits the CPU time
 (``time.process_time``) of every solve: warm steps whose Newton steps were applied, warm steps
@@ -38,11 +38,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--method", choices=("mppo", "smppo", "mppo-3joint"), default="mppo")
     parser.add_argument("--steps", type=int, default=None)
+    parser.add_argument("--scenario", default="paper", help="a built-in scenario or a TOML file (default: paper)")
     parser.add_argument("settings", nargs="*", help="KEY=VALUE MPPO settings or IPOPT options")
     args = parser.parse_args()
     changes = dict(item.split("=", 1) for item in args.settings)
     changes = {k: _value(v) for k, v in changes.items()}
-    nlp, task, x0, options = setup(args.method, changes)
+    nlp, task, x0, options = setup(args.method, changes, args.scenario)
     if nlp.settings.solver != "rti":
         raise SystemExit("this breakdown is of real-time iterations (solver = rti)")
     if args.steps:

@@ -202,7 +202,7 @@ def test_a_pose_is_found_for_a_tcp_and_tool_axis_and_the_rotation_about_the_axis
     the axis of a known pose to 1e-10; the task Jacobian has rank 5, so n - 5 directions are
     free (2 on the track-mounted KR210: the track and the rotation about the tool axis; 5 with
     the stage) -- and moving along them keeps the TCP and the axis."""
-    from poseopt.model.tool_axis import axis_basis, solve_pose, tool_task
+    from poseopt.model.tool_axis import solve_pose, tool_reference, tool_task
 
     urdf = compose_urdf(kr210_cell(stage=stage))
     robot, model = spatial_robot(urdf, G), pin.buildModelFromXML(urdf)
@@ -218,8 +218,7 @@ def test_a_pose_is_found_for_a_tcp_and_tool_axis_and_the_rotation_about_the_axis
         found = robot.tcp(q)[0]
         _close(found[:3], h[:3], rel=1e-10)
         assert found[3:] @ h[3:] == pytest.approx(1.0, abs=1e-12)  # the same direction
-        _, b1, b2 = axis_basis(h[3:])
-        jac = np.asarray(task(q, h[:3], b1, b2)[1])
+        jac = np.asarray(task(q, tool_reference(h[:3], h[3:]))[1])
         singular = np.linalg.svd(jac, compute_uv=False)
         assert len(singular) == 5 and singular.min() > 1e-3 * singular.max()
         null = np.linalg.svd(jac)[2][5:].T  # (n, n - 5)

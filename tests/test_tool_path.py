@@ -31,10 +31,10 @@ def test_points_and_axes_are_placed_by_the_frame(tmp_path):
     (tmp_path / "p.csv").write_text("x,y,z\n0,0,0\n0.1,0,0\n0.1,0.1,0\n")
     frame = Frame((1.5, 0.0, 0.8), (0.0, 0.0, math.pi / 2))
     path = read_tool_path(tmp_path / "p.csv", frame)
-    assert np.allclose(path.position.waypoints, [[1.5, 0, 0.8], [1.5, 0.1, 0.8], [1.4, 0.1, 0.8]], atol=1e-15)
+    assert np.allclose(path.waypoints, [[1.5, 0, 0.8], [1.5, 0.1, 0.8], [1.4, 0.1, 0.8]], atol=1e-15)
     assert np.allclose(path.axis(np.linspace(0, path.length, 7)), [0.0, 0.0, -1.0], atol=1e-15)  # the frame's -z
-    on = path.position.position(path.position.waypoint_s)  # the spline passes through every waypoint
-    assert np.allclose(on, path.position.waypoints, atol=1e-9) and path.length > 0.2  # (and rounds the corner)
+    on = path.position(path.waypoint_s)  # the spline passes through every waypoint
+    assert np.allclose(on, path.waypoints, atol=1e-9) and path.length > 0.2  # (and rounds the corner)
 
 
 def test_the_tool_axis_is_a_unit_vector_through_the_waypoints_axes(tmp_path):
@@ -45,7 +45,29 @@ def test_the_tool_axis_is_a_unit_vector_through_the_waypoints_axes(tmp_path):
     assert np.allclose(np.linalg.norm(path.axis(s), axis=1), 1.0, atol=1e-14)
     expected = np.array([[math.sin(0.1 * n), 0, -2 * math.cos(0.1 * n)] for n in range(6)])
     expected /= np.linalg.norm(expected, axis=1, keepdims=True)
-    assert np.allclose(path.axis(path.position.waypoint_s), expected, atol=1e-12)
+    assert np.allclose(path.axis(path.waypoint_s), expected, atol=1e-12)
+
+
+def test_the_servo_reference_is_the_tcp_and_two_unit_vectors_normal_to_the_axis_also_in_casadi(tmp_path):
+    """r(s) = (p, b1, b2): b1, b2 orthonormal and normal to a(s), turning smoothly with it (one
+    helper axis for the whole path); its CasADi form (method D's) equals it to rounding, and goes
+    on along the end tangents past L."""
+    rows = ["x,y,z,i,j,k"] + [f"{0.05 * n},{0.01 * n * n},0,{math.sin(0.1 * n)},0.2,-1" for n in range(8)]
+    (tmp_path / "p.csv").write_text("\n".join(rows) + "\n")
+    path = read_tool_path(tmp_path / "p.csv", Frame((1.0, 0.0, 0.5), (0.2, 0.1, 0.3)))
+    s = np.linspace(0.0, path.length, 41)
+    r, a = path.reference(s), path.axis(s)
+    assert np.allclose(r[:, :3], path.position(s), atol=0)
+    b1, b2 = r[:, 3:6], r[:, 6:9]
+    for u, v in ((b1, b1), (b2, b2)):
+        assert np.allclose(np.sum(u * v, axis=1), 1.0, atol=1e-14)
+    for u, v in ((b1, b2), (b1, a), (b2, a)):
+        assert np.abs(np.sum(u * v, axis=1)).max() < 1e-14
+    assert np.abs(np.diff(b1, axis=0)).max() < 0.05  # no jump between neighbouring samples
+    f = path.casadi
+    assert np.abs(np.hstack([np.asarray(f(x)).ravel() for x in s]) - r.ravel()).max() < 1e-12
+    past = np.asarray(f(path.length + 1e-3)).ravel()[:3]
+    assert np.allclose(past, path.position(path.length) + 1e-3 * path.tangent(path.length), atol=1e-9)
 
 
 @pytest.mark.parametrize(

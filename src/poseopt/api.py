@@ -12,6 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from poseopt import __version__
 from poseopt.config.scenario import Scenario
 from poseopt.errors import PoseoptError
@@ -75,6 +77,8 @@ class Result:
             "limit_violations": ev.limit_violations,
             "samples": len(self.trajectory.t),
         }
+        if ev.max_axis_error_rad is not None:  # a 3-D tool path
+            out["max_axis_error_deg"] = float(np.degrees(ev.max_axis_error_rad))
         out.update(info)
         out["poseopt_version"] = __version__
         out["scenario_digest"] = self.scenario.digest

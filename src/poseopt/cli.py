@@ -15,7 +15,7 @@ from poseopt import __version__, api
 from poseopt.config.loader import load_scenario
 from poseopt.errors import PoseoptError, SolverError
 from poseopt.feasibility import check_reachable, check_speed, tcp_acceleration_warning
-from poseopt.methods.registry import METHODS
+from poseopt.methods.registry import METHODS, compared
 from poseopt.path.describe import describe_path, describe_timing
 from poseopt.report.figures import write_figures
 from poseopt.report.files import read_result, write_atomic, write_result
@@ -229,9 +229,13 @@ def _print_offline(method: str, s: dict) -> None:
 
 def _compare(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
-    _warn_path(scenario, list(METHODS))
+    methods = compared(scenario)
+    _warn_path(scenario, methods)
+    if len(methods) < len(METHODS):
+        skipped = ", ".join(m for m in METHODS if m not in methods)
+        print(f"{skipped}: not run: {scenario.name} has no additional joints (it would be mppo itself)")
     reused = {}
-    for method in METHODS:
+    for method in methods:
         folder = args.out / method
         result = None if args.fresh else read_result(folder, scenario, method)
         if result is not None:
@@ -240,12 +244,12 @@ def _compare(args: argparse.Namespace) -> int:
                 f"poseopt {__version__}; --fresh recomputes it)"
             )
             reused[method] = result
-    todo = [m for m in METHODS if m not in reused]
+    todo = [m for m in methods if m not in reused]
     jobs = min(args.jobs or _default_jobs(todo), len(todo))
     if jobs > 1:
-        results, summaries, code = _compare_side_by_side(args, scenario, reused, todo, jobs)
+        results, summaries, code = _compare_side_by_side(args, scenario, reused, todo, jobs, methods)
     else:
-        results, summaries, code = _compare_in_turn(args, scenario, reused)
+        results, summaries, code = _compare_in_turn(args, scenario, reused, methods)
     if not summaries:
         return code
     write_figures(results, args.out)
@@ -270,11 +274,11 @@ def _tabled(method: str, result, folder: Path, results: list, summaries: dict) -
     return stopped
 
 
-def _compare_in_turn(args: argparse.Namespace, scenario, reused: dict) -> tuple[list, dict, int]:
+def _compare_in_turn(args: argparse.Namespace, scenario, reused: dict, methods: list[str]) -> tuple[list, dict, int]:
     """The methods one after the other in this process; stops at the first one that did not finish
     (keeping the table and report of the finished ones, and that one's part)."""
     summaries, results = {}, []
-    for method in METHODS:
+    for method in methods:
         folder = args.out / method
         result = reused.get(method)
         late = None
@@ -292,7 +296,7 @@ def _compare_in_turn(args: argparse.Namespace, scenario, reused: dict) -> tuple[
 
 
 def _compare_side_by_side(
-    args: argparse.Namespace, scenario, reused: dict, todo: list[str], jobs: int
+    args: argparse.Namespace, scenario, reused: dict, todo: list[str], jobs: int, methods: list[str]
 ) -> tuple[list, dict, int]:
     """The methods to compute in ``jobs`` processes (poseopt.parallel), then every result read back
     from its folder; Ctrl-C keeps what each running method had done (see poseopt.parallel)."""
@@ -302,7 +306,7 @@ def _compare_side_by_side(
     codes, interrupted = run_side_by_side(work, compute_in_process, jobs)
     summaries, results = {}, []
     code = 130 if interrupted else 0
-    for method in METHODS:
+    for method in methods:
         folder = args.out / method
         if method in reused:
             result = reused[method]
@@ -351,7 +355,7 @@ def compute_in_process(source: str, method: str, folder: str) -> None:
 
 def _validate(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
-    robots = [scenario.reduced_robot] + ([scenario.robot] if scenario.chain.additional_joints else [])
+    robots = [scenario.reduced_robot] + ([scenario.robot] if scenario.additional_joints else [])
     for robot in robots:
         check_speed(scenario, robot)
         check_reachable(scenario, robot)  # the start pose first, then every path point

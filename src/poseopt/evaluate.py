@@ -44,6 +44,10 @@ class Evaluation:
     rmse_dense_m: float
     max_error_dense_m: float
     limit_violations: dict[str, dict[str, float]]
+    axis: np.ndarray | None = None  # (N, 3) the tool axis z(q), 3-D tool paths only
+    axis_ref: np.ndarray | None = None  # (N, 3) a(s)
+    axis_error: np.ndarray | None = None  # (N,) the angle between them [rad]
+    max_axis_error_rad: float | None = None  # at the rows and dense
 
     def cumulative_energy(self, weights: np.ndarray, part: str = "P_w") -> np.ndarray:
         """E(t) at the samples (running sum of the quadrature); ``part="P_mech"``: its mechanical part."""
@@ -72,13 +76,26 @@ def evaluate(
     """
     w = traj.quadrature_weights()
     power = drives.evaluate(traj.tau, traj.qd)
-    tcp = robot.tcp(traj.q)
     p_ref = path.position(traj.s)
+    h = robot.tcp(traj.q)
+    tcp = h[:, : p_ref.shape[1]]  # (a 3-D robot's h(q) goes on with the tool axis)
     error = np.linalg.norm(p_ref - tcp, axis=1)
     t_dense = traj.dense_times(dense_per_interval)
     q_dense, s_dense = traj.sample(t_dense)
-    error_dense = np.linalg.norm(path.position(s_dense) - robot.tcp(q_dense), axis=1)
+    h_dense = robot.tcp(q_dense)
+    error_dense = np.linalg.norm(path.position(s_dense) - h_dense[:, : p_ref.shape[1]], axis=1)
     potential = robot.potential(traj.q[[0, -1]])
+    axes = {}
+    if hasattr(path, "axis"):  # a tool path: the tool axis too
+        axis_ref = path.axis(traj.s)
+        axis_error = _angle(h[:, 3:6], axis_ref)
+        dense = _angle(h_dense[:, 3:6], path.axis(s_dense))
+        axes = {
+            "axis": h[:, 3:6],
+            "axis_ref": axis_ref,
+            "axis_error": axis_error,
+            "max_axis_error_rad": float(max(axis_error.max(), dense.max())),
+        }
     return Evaluation(
         P_w=power["P_w"],
         P_loss=power["P_loss"],
@@ -98,7 +115,13 @@ def evaluate(
         rmse_dense_m=float(np.sqrt(np.mean(error_dense**2))),
         max_error_dense_m=float(error_dense.max()),
         limit_violations=limit_violations(traj, robot),
+        **axes,
     )
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The angle between unit vectors, row by row [rad] (atan2 of |a x b| and a.b: exact near 0)."""
+    return np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), np.sum(a * b, axis=1))
 
 
 LIMIT_TOL = 1e-6  # an excess below this share of a limit (of a range's width) is the solvers' tolerance

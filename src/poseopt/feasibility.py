@@ -22,20 +22,22 @@ TOL = 1e-9  # [m] residual below which a point counts as reached
 def solve_pose(
     robot: Robot, target: np.ndarray, seed: np.ndarray, free: np.ndarray, tol: float = TOL
 ) -> tuple[np.ndarray, float]:
-    """q within the joint ranges with h(q) = target, moving only joints with ``free`` True.
+    """q within the joint ranges on the servo reference ``target`` (c(q, r) = 0: h(q) = p for a
+    TCP task), moving only joints with ``free`` True.
 
-    Returns the best pose found and its residual |target - h(q)| [m].
+    Returns the best pose found and its residual |c(q, r)| ([m] for a TCP task).
     """
     lower, upper = robot.lower, robot.upper
+    task = robot.servo_jacobian
     q = np.clip(np.asarray(seed, float), lower, upper)
     for _ in range(30):  # projected Gauss-Newton
-        e = target - np.asarray(robot.forward_kinematics(q)).ravel()
+        c, jac = (np.asarray(x) for x in task(q, target))
+        e = -c.ravel()
         if np.linalg.norm(e) < tol:
             return q, float(np.linalg.norm(e))
-        jac = np.asarray(robot.jacobian(q))[:, free]
         q = q.copy()
-        q[free] = np.clip(q[free] + np.linalg.lstsq(jac, e, rcond=None)[0], lower[free], upper[free])
-    best_q, best_r = q, float(np.linalg.norm(target - np.asarray(robot.forward_kinematics(q)).ravel()))
+        q[free] = np.clip(q[free] + np.linalg.lstsq(jac[:, free], e, rcond=None)[0], lower[free], upper[free])
+    best_q, best_r = q, float(np.linalg.norm(np.asarray(task(q, target)[0])))
     if best_r < tol:
         return best_q, best_r
     rng = np.random.default_rng(0)
@@ -44,12 +46,12 @@ def solve_pose(
     def residual(x: np.ndarray) -> np.ndarray:
         qq = q.copy()
         qq[free] = x
-        return np.asarray(robot.forward_kinematics(qq)).ravel() - target
+        return np.asarray(task(qq, target)[0]).ravel()
 
     def jacobian(x: np.ndarray) -> np.ndarray:
         qq = q.copy()
         qq[free] = x
-        return np.asarray(robot.jacobian(qq))[:, free]
+        return np.asarray(task(qq, target)[1])[:, free]
 
     for x0 in seeds:
         x0 = np.clip(x0, lower[free] + 1e-12, upper[free] - 1e-12)
@@ -63,6 +65,10 @@ def solve_pose(
         if best_r < tol:
             break
     return best_q, best_r
+
+
+def _point(p: np.ndarray) -> str:
+    return "(" + ", ".join(f"{v:.4f}" for v in p) + ")"
 
 
 def _at_limits(robot: Robot, q: np.ndarray) -> str:
@@ -79,15 +85,15 @@ def start_pose(scenario: Scenario, robot: Robot) -> np.ndarray:
     """The common start pose: the ``[start] q`` joints as given, the others by IK to p(0)."""
     fixed = {name: v for name, v in scenario.start.items() if name in robot.names}
     free = np.array([name not in fixed for name in robot.names])
-    seed = 0.5 * (robot.lower + robot.upper)
+    seed = scenario.seed_pose(robot)
     for name, v in fixed.items():
         seed[robot.names.index(name)] = v
     p0 = scenario.path.position(0.0)
-    q, r = solve_pose(robot, p0, seed, free)
+    q, r = solve_pose(robot, scenario.path.reference(0.0), seed, free)
     if r > TOL:
         given = ", ".join(f"{k} = {v:g}" for k, v in fixed.items()) or "no joint fixed"
         raise FeasibilityError(
-            f"{scenario.source}: start.q: the path start p(0) = ({p0[0]:.4f}, {p0[1]:.4f}) m is out of reach "
+            f"{scenario.source}: start.q: the path start p(0) = {_point(p0)} m is out of reach "
             f"with {given}: closest TCP {1e3 * r:.2f} mm away ({_at_limits(robot, q)})"
         )
     return q
@@ -99,14 +105,14 @@ def check_reachable(scenario: Scenario, robot: Robot, spacing: float = 0.01) -> 
     s = np.unique(
         np.concatenate([path.waypoint_s, np.linspace(0.0, path.length, int(np.ceil(path.length / spacing)) + 1)])
     )
-    points = path.position(s)
+    points, references = path.position(s), path.reference(s)
     q = start_pose(scenario, robot)
     free = np.ones(robot.n, bool)
-    for i, (si, p) in enumerate(zip(s, points)):
-        q, r = solve_pose(robot, p, q, free)
+    for i, (si, p, r_i) in enumerate(zip(s, points, references)):
+        q, r = solve_pose(robot, r_i, q, free)
         if r > TOL:
             raise FeasibilityError(
-                f"{scenario.source}: path: point {i} at s = {si:.3f} m, ({p[0]:.4f}, {p[1]:.4f}) m, is out of reach "
+                f"{scenario.source}: path: point {i} at s = {si:.3f} m, {_point(p)} m, is out of reach "
                 f"of the {robot.n}-joint robot within its joint ranges: closest TCP {1e3 * r:.2f} mm away "
                 f"({_at_limits(robot, q)})"
             )
@@ -120,6 +126,8 @@ def max_tcp_speed(scenario: Scenario, robot: Robot) -> float:
     largest travel of the prismatic joints) between it and the TCP.  Joints the robot holds fixed
     (the locked hexapod of the 3-joint robot) add only their fixed offsets.
     """
+    if scenario.chain is None:
+        return _max_tcp_speed_3d(robot)
     joints = scenario.chain.joints
     moving = set(robot.names)
     total = 0.0
@@ -134,6 +142,24 @@ def max_tcp_speed(scenario: Scenario, robot: Robot) -> float:
             lever += float(np.hypot(*k.origin))
             if k.kind == "prismatic" and k.name in moving:
                 lever += max(abs(k.lower), abs(k.upper))
+        total += joint.max_speed * lever
+    return total
+
+
+def _max_tcp_speed_3d(robot: Robot) -> float:
+    """:func:`max_tcp_speed` for a robot from URDF: a revolute joint's lever arm is at most the
+    sum of the distances between the frames after it (each pair on one rigid link, so the same in
+    every pose; at the zero pose), plus the travel of the prismatic joints after it."""
+    q = np.clip(np.zeros(robot.n), robot.lower, robot.upper)
+    points = robot.points(q)[0]  # base, each joint, flange, TCP
+    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)  # steps[i]: from point i to point i + 1
+    total = 0.0
+    for i, joint in enumerate(robot.joints):
+        if joint.kind == "prismatic":
+            total += joint.max_speed
+            continue
+        lever = float(steps[i + 1 :].sum())  # (point i + 1 is joint i's frame)
+        lever += sum(max(abs(k.lower), abs(k.upper)) for k in robot.joints[i + 1 :] if k.kind == "prismatic")
         total += joint.max_speed * lever
     return total
 
@@ -163,7 +189,7 @@ def check_speed(scenario: Scenario, robot: Robot) -> None:
         raise FeasibilityError(
             f"{scenario.source}: {field}: the timing law moves the TCP at {sd[i]:.3g} m/s, faster "
             f"than the {robot.n}-joint robot's joint speed limits allow in any pose ({v_max:.3g} m/s), first at "
-            f"t = {t[i]:.3f} s, s = {s[i]:.3f} m, ({p[0]:.4f}, {p[1]:.4f}) m: {fix}"
+            f"t = {t[i]:.3f} s, s = {s[i]:.3f} m, {_point(p)} m: {fix}"
         )
 
 
@@ -178,6 +204,8 @@ def tcp_acceleration_warning(scenario: Scenario, robot: Robot) -> str:
     points only, and sharp corners (blend_tolerance = 0) break this bound (see docs/reliability.md).
     """
     chain, moving = scenario.chain, set(robot.names)
+    if chain is None:  # (a 3-D cell: the stage carries the spindle, not a point mass)
+        return ""
     tail = []
     for joint in reversed(chain.joints):
         if joint.kind != "prismatic" or joint.axis_frame != "world" or joint.name not in moving:

@@ -11,7 +11,7 @@ from pathlib import Path
 from poseopt.errors import ScenarioError
 from poseopt.path.sources import PATH_SOURCES
 
-BUILTIN = ("paper",)  # the built-in scenarios (src/poseopt/scenarios/NAME.toml)
+BUILTIN = ("paper", "kr210", "kr210-stage")  # the built-in scenarios (src/poseopt/scenarios/NAME.toml)
 
 
 class Origin:
@@ -71,6 +71,9 @@ def load_chain(ref: str, seen: tuple[str, ...] = ()) -> tuple[dict, Origin]:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ScenarioError(label, "", f"malformed TOML: {err}") from None
+    robot_table = data.get("robot")
+    if isinstance(robot_table, dict) and folder is not None and isinstance(robot_table.get("urdf"), str):
+        robot_table["urdf"] = str(folder / robot_table["urdf"])  # a 3-D arm's URDF, relative to this file
     path_table = data.get("path")
     if isinstance(path_table, dict) and folder is not None:
         for source in PATH_SOURCES.values():

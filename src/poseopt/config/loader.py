@@ -14,15 +14,19 @@ from typing import Any
 
 import numpy as np
 
+from poseopt.config.cell import is_cell, read_cell
 from poseopt.config.files import BUILTIN, Origin, builtin_label, load_chain
 from poseopt.config.scenario import Scenario
 from poseopt.config.settings import SMPPO_OWN_DEFAULTS, EnergyIKSettings, IKSettings, MPPOSettings, SMPPOSettings
 from poseopt.config.tables import Table, read_settings
+from poseopt.model.cells import CellSpec
 from poseopt.model.drives import DriveModel
 from poseopt.model.planar import BodySpec, ChainSpec, JointSpec
+from poseopt.model.urdf import moving_joints
 from poseopt.path.sources import PATH_SOURCES
 from poseopt.path.spline import ReferencePath
 from poseopt.path.timing import TIMING_LAWS, TimingLaw
+from poseopt.path.tool_path import Frame, ToolPath, read_tool_path
 from poseopt.solvers.registry import SOLVERS
 
 REGISTRIES = {"solvers": tuple(SOLVERS)}  # the registries settings take their choices from
@@ -47,11 +51,14 @@ def _validate(data: dict, origin: Origin, label: str) -> Scenario:
     top = Table(data, "", origin)
     name = top.string("name", "scenario")
     description = top.string("description", "")
-    chain = _chain(top.table("robot"))
-    drives = _drives(top.table("drives"), chain)
-    path, path_spec = _path(top.table("path"))
+    robot = top.table("robot")
+    cell = read_cell(robot) if is_cell(robot) else None
+    chain = _chain(robot) if cell is None else None
+    joints = _joint_ranges(chain, cell)
+    drives = _drives(top.table("drives"), list(joints))
+    path, path_spec = _path(top.table("path"), spatial=cell is not None)
     timing, timing_spec = _timing(top.table("timing", required=False), path)
-    start = _start(top.table("start", required=False), chain)
+    start = _start(top.table("start", required=False), joints)
     methods = top.table("methods", required=False)
     duration = {"le": timing.duration}  # a sample time longer than the task samples nothing
     table = methods.table("ik", required=False)
@@ -87,6 +94,7 @@ def _validate(data: dict, origin: Origin, label: str) -> Scenario:
         mppo=mppo,
         smppo=smppo,
         data=data,
+        cell=cell,
     )
 
 
@@ -194,16 +202,23 @@ def _chain(robot: Table) -> ChainSpec:
     return ChainSpec(tuple(joints), tuple(bodies), tcp=tcp, gravity=gravity, additional_joints=tuple(additional))
 
 
-def _drives(table: Table, chain: ChainSpec) -> DriveModel:
+def _joint_ranges(chain: ChainSpec | None, cell: CellSpec | None) -> dict[str, tuple[float, float]]:
+    """Every joint's range, by name in the robot's order."""
+    if cell is not None:
+        return {name: (lim.lower, lim.upper) for name, _, lim in moving_joints(cell.urdf)}
+    return {j.name: (j.lower, j.upper) for j in chain.joints}
+
+
+def _drives(table: Table, names: list[str]) -> DriveModel:
     def per_joint(key: str, default: float, *, gt: float | None = None, ge: float | None = None) -> tuple:
         value = table.get(key, default)
         if isinstance(value, dict):
             sub = Table(value, f"{table.path}.{key}", table.origin)
             base = sub.number("default", default, gt=gt, ge=ge)
-            out = tuple(sub.number(n, base, gt=gt, ge=ge) for n in chain.names)
+            out = tuple(sub.number(n, base, gt=gt, ge=ge) for n in names)
             sub.done()
             return out
-        return (table.check_number(key, value, gt=gt, ge=ge),) * len(chain.joints)
+        return (table.check_number(key, value, gt=gt, ge=ge),) * len(names)
 
     drives = DriveModel(
         ka=per_joint("ka", 1e-5, ge=0.0), kb=per_joint("kb", 1.0, ge=0.0), gear=per_joint("gear", 1.0, gt=0.0)
@@ -212,8 +227,13 @@ def _drives(table: Table, chain: ChainSpec) -> DriveModel:
     return drives
 
 
-def _path(table: Table) -> tuple[ReferencePath, dict[str, Any]]:
-    """The path of the one source ``[path]`` selects (``path/sources.py``), with its options."""
+def _path(table: Table, spatial: bool = False) -> tuple[ReferencePath | ToolPath, dict[str, Any]]:
+    """The path of the one source ``[path]`` selects (``path/sources.py``), with its options; for a
+    3-D cell laid into the workpiece frame ``[path] frame`` (a ToolPath: a 3-D waypoint CSV as it
+    is, a planar path in the frame's x-y plane, the tool axis the frame's -z)."""
+    frame = _frame(table) if spatial else None
+    if not spatial and table.has("frame"):
+        table.fail("frame", "places a path for a 3-D robot ([robot] cell or urdf); this robot is planar")
     chosen = [s for s in PATH_SOURCES.values() if table.has(s.key)]
     if len(chosen) > 1:
         table.fail(
@@ -230,7 +250,32 @@ def _path(table: Table) -> tuple[ReferencePath, dict[str, Any]]:
         table.fail(source.key, f"must name {source.what}, got {value!r}: {what}")
     options = read_settings(source.options, table)
     table.done()
-    return source.build(value, options), {source.key: value, **dataclasses.asdict(options)}
+    spec = {source.key: value, **dataclasses.asdict(options)}
+    if frame is None:
+        return source.build(value, options), spec
+    spec["frame"] = {"origin": list(frame.origin), "rpy": list(frame.rpy)}
+    if source.key == "waypoints" and _header(value)[:3] == ["x", "y", "z"]:
+        if options.blend_tolerance > 0.0:
+            table.fail("blend_tolerance", "blends planar corners; a 3-D waypoint CSV is splined as given (0)")
+        return read_tool_path(Path(value), frame), spec
+    return ToolPath.in_frame(source.build(value, options), frame), spec
+
+
+def _frame(table: Table) -> Frame:
+    """``[path] frame = { origin = [x, y, z], rpy = [roll, pitch, yaw] }``, the workpiece frame in the world."""
+    sub = table.table("frame", required=False)
+    frame = Frame(sub.vector("origin", (0.0, 0.0, 0.0), n=3), sub.vector("rpy", (0.0, 0.0, 0.0), n=3, unit="rad"))
+    sub.done()
+    return frame
+
+
+def _header(file: str) -> list[str]:
+    """The first line of a CSV, split at commas and stripped (empty where it cannot be read)."""
+    try:
+        with open(file, encoding="utf-8") as f:
+            return [c.strip().lower() for c in f.readline().split(",")]
+    except (OSError, UnicodeDecodeError):
+        return []
 
 
 def _timing(table: Table, path: ReferencePath) -> tuple[TimingLaw, dict[str, Any]]:
@@ -245,15 +290,15 @@ def _timing(table: Table, path: ReferencePath) -> tuple[TimingLaw, dict[str, Any
     return options.build(path), {"law": law, **dataclasses.asdict(options)}
 
 
-def _start(table: Table, chain: ChainSpec) -> dict[str, float]:
+def _start(table: Table, joints: dict[str, tuple[float, float]]) -> dict[str, float]:
     q = table.get("q", {}, required=False)
     sub = Table(q, f"{table.path}.q", table.origin)
     fixed = {}
-    for j in chain.joints:
-        if sub.has(j.name):
-            fixed[j.name] = sub.number(j.name)
-            if not j.lower <= fixed[j.name] <= j.upper:
-                sub.fail(j.name, f"must be within the joint range [{j.lower:g}, {j.upper:g}], got {fixed[j.name]:g}")
+    for name, (lower, upper) in joints.items():
+        if sub.has(name):
+            fixed[name] = sub.number(name)
+            if not lower <= fixed[name] <= upper:
+                sub.fail(name, f"must be within the joint range [{lower:g}, {upper:g}], got {fixed[name]:g}")
     sub.done()
     table.done()
     return fixed

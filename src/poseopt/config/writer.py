@@ -8,6 +8,7 @@ from typing import Any
 
 import tomli_w
 
+from poseopt.config.cell import cell_data
 from poseopt.config.scenario import Scenario
 
 
@@ -23,7 +24,29 @@ def _plain(value: Any) -> Any:
 def scenario_data(scenario: Scenario, files: dict[str, str] | None = None) -> dict[str, Any]:
     """The scenario as TOML data that loads back into the same scenario.  ``files`` maps the path
     source's file (``[path] waypoints``) to the name it is written under (a copy beside the TOML)."""
-    chain, drives, names = scenario.chain, scenario.drives, scenario.chain.names
+    drives, names = scenario.drives, scenario.joint_names
+    path = {k: (files or {}).get(v, v) if isinstance(v, str) else v for k, v in scenario.path_spec.items()}
+    settings = {"ik": scenario.ik, "energy-ik": scenario.energy_ik, "mppo": scenario.mppo, "smppo": scenario.smppo}
+    if scenario.cell is not None:
+        robot = cell_data(scenario.cell, (files or {}).get(scenario.cell.cell.source))
+    else:
+        robot = _chain_data(scenario.chain)
+    return _plain(
+        {
+            "name": scenario.name,
+            "description": scenario.description,
+            "robot": robot,
+            "drives": {k: dict(zip(names, getattr(drives, k), strict=True)) for k in ("ka", "kb", "gear")},
+            "path": path,
+            "timing": dict(scenario.timing_spec),
+            "start": {"q": dict(scenario.start)},
+            "methods": {name: dataclasses.asdict(s) for name, s in settings.items()},
+        }
+    )
+
+
+def _chain_data(chain) -> dict[str, Any]:
+    """``[robot]`` of the planar chain."""
     joints = {}
     for j in chain.joints:
         joint: dict[str, Any] = {
@@ -39,26 +62,13 @@ def scenario_data(scenario: Scenario, files: dict[str, str] | None = None) -> di
     bodies = {
         b.name: {"joint": b.joint or "base", "mass": b.mass, "com": b.com, "inertia": b.inertia} for b in chain.bodies
     }
-    path = {k: (files or {}).get(v, v) if isinstance(v, str) else v for k, v in scenario.path_spec.items()}
-    settings = {"ik": scenario.ik, "energy-ik": scenario.energy_ik, "mppo": scenario.mppo, "smppo": scenario.smppo}
-    return _plain(
-        {
-            "name": scenario.name,
-            "description": scenario.description,
-            "robot": {
-                "gravity": chain.gravity,
-                "tcp": chain.tcp,
-                "additional_joints": chain.additional_joints,
-                "joints": joints,
-                "bodies": bodies,
-            },
-            "drives": {k: dict(zip(names, getattr(drives, k), strict=True)) for k in ("ka", "kb", "gear")},
-            "path": path,
-            "timing": dict(scenario.timing_spec),
-            "start": {"q": dict(scenario.start)},
-            "methods": {name: dataclasses.asdict(s) for name, s in settings.items()},
-        }
-    )
+    return {
+        "gravity": chain.gravity,
+        "tcp": chain.tcp,
+        "additional_joints": chain.additional_joints,
+        "joints": joints,
+        "bodies": bodies,
+    }
 
 
 def scenario_toml(scenario: Scenario, files: dict[str, str] | None = None) -> str:

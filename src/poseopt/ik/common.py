@@ -46,12 +46,12 @@ class IKTerms:
     :class:`~poseopt.methods.calls.DenseCall`; each returns dense arrays of the outputs' shapes)."""
 
     def __init__(self, robot: Robot, range_margin: float = 0.0) -> None:
-        q, p = ca.SX.sym("q", robot.n), ca.SX.sym("p", robot.task_dim)
+        q, r = ca.SX.sym("q", robot.n), ca.SX.sym("r", robot.reference_dim)
         g = robot.gravity(q)
         w = ca.dot(g, g)  # gravitational load, eq. (4.13)
-        self.tracking = DenseCall(
-            ca.Function("e_J_M", [q, p], [p - robot.forward_kinematics(q), robot.jacobian(q), robot.mass_matrix(q)])
-        )
+        c = robot.servo_function(q, r)  # the task residual: h(q) - p for the TCP position
+        # e = -c (the error p - h(q) of eq. 4.4) and J = dc/dq (dh/dq of eq. 4.3)
+        self.tracking = DenseCall(ca.Function("e_J_M", [q, r], [-c, ca.jacobian(c, q), robot.mass_matrix(q)]))
         self.load = DenseCall(ca.Function("w", [q], [w, ca.gradient(w, q), ca.hessian(w, q)[0]]))
         # Joint-range barrier: zero inside, a cubic rising to BARRIER_HEIGHT across the outer
         # `range_margin` share of each range, so the nullspace descent pushes joints back from

@@ -154,7 +154,7 @@ def energy_ik(
     dt = float(t[1] - t[0])
     s, sd, _ = timing.evaluate(t)
     envelope = timing.motion_envelope(t)  # the nullspace motion starts and ends at rest with the path
-    targets = path.position(s)
+    targets = path.reference(s)
     terms = IKTerms(robot, settings.range_margin)
     speed_cap = settings.speed_fraction * robot.max_speed  # [m/s] or [rad/s]
     accel_cap = speed_cap / settings.accel_time  # [m/s^2] or [rad/s^2]

@@ -43,7 +43,7 @@ def pseudo_inverse_ik(
     started = time.perf_counter()
     t = time_grid(timing.duration, settings.dt)
     s, sd, _ = timing.evaluate(t)
-    targets = path.position(s)
+    targets = path.reference(s)
     terms = IKTerms(robot)
     q = np.empty((len(t), robot.n))
     qk = np.asarray(q0, float).copy()

@@ -40,7 +40,7 @@ def assemble(
     t = np.array(times)
     q_arr, qd_arr = q, qd
     energy_fd = _paper_energy(nlp, t[::d], q_arr[::d])
-    end_speed = float(np.linalg.norm(np.asarray(nlp.robot.jacobian(q_arr[-1])) @ qd_arr[-1]))
+    end_speed = float(np.linalg.norm(np.asarray(nlp.robot.jacobian(q_arr[-1]))[:3] @ qd_arr[-1]))  # (the TCP's)
     stats = run.stats
     step_ms = 1e3 * np.array(stats.step_seconds)
     info = {

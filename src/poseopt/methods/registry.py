@@ -96,6 +96,13 @@ METHODS: dict[str, MethodSpec] = {
 }
 
 
+def compared(scenario: Scenario) -> list[str]:
+    """The methods ``compare`` runs on a scenario: every one, but "mppo-3joint" where the robot has
+    no additional joints (it would be "mppo" itself)."""
+    same_as_full = not scenario.additional_joints
+    return [m for m, spec in METHODS.items() if not (spec.robot == "reduced" and spec.receding and same_as_full)]
+
+
 def program_feed(scenario) -> ProgramFeed | None:
     """The program's F(s) that bounds D's feed, where the path programs feeds (G0 at the timing
     law's ``rapid_feed``, or its default under another law)."""
@@ -106,4 +113,4 @@ def program_feed(scenario) -> ProgramFeed | None:
     return ProgramFeed.of(layout, rapid, scenario.timing_spec.get("feed_override", FeedOptions.feed_override))
 
 
-__all__ = ["METHODS", "MethodSpec"]
+__all__ = ["METHODS", "MethodSpec", "compared"]

@@ -51,6 +51,34 @@ class Robot:
     key_point_names: tuple[str, ...]
     task_names: tuple[str, ...]  # the task coordinates h(q) gives, e.g. ("x", "y") for a planar TCP position
     locked: tuple[tuple[str, float], ...] = ()  # joints of the full chain held fixed here
+    servo: ca.Function | None = None  # (q, r) -> c(q, r), zero on the path's reference r(s); None: h(q) - r
+
+    @cached_property
+    def servo_function(self) -> ca.Function:
+        """(q, r) -> the servo residual c(q, r), zero where the robot is on the reference r = r(s)
+        (the path's ``reference(s)``), eq. (5.5): h(q) - p(s) where the task is the TCP position; the
+        tool task's five rows where it is the TCP and the tool axis (``model/tool_axis.py``)."""
+        if self.servo is not None:
+            return self.servo
+        q, r = ca.SX.sym("q", self.n), ca.SX.sym("r", self.task_dim)
+        return ca.Function("servo", [q, r], [self.forward_kinematics(q) - r], ["q", "r"], ["c"])
+
+    @cached_property
+    def servo_jacobian(self) -> ca.Function:
+        """(q, r) -> (c(q, r), dc/dq): the servo residual and its Jacobian (J of eq. 2.4 for a TCP task)."""
+        q, r = ca.SX.sym("q", self.n), ca.SX.sym("r", self.reference_dim)
+        c = self.servo_function(q, r)
+        return ca.Function("servo_jacobian", [q, r], [c, ca.jacobian(c, q)], ["q", "r"], ["c", "J"])
+
+    @property
+    def reference_dim(self) -> int:
+        """How many numbers the reference r(s) of one sample has (the TCP position: task_dim)."""
+        return self.servo_function.size1_in(1)
+
+    @property
+    def servo_rows(self) -> int:
+        """How many constraints the servo residual has (the task's degrees of freedom)."""
+        return self.servo_function.size1_out(0)
 
     # ----------------------------------------------------------------- plain facts
     @property

@@ -4,7 +4,8 @@ URDF's tree; a fixed base is H = I with zero base velocity).
 
 The task coordinates h(q) are the TCP position and the tool axis, the z axis of the ``tcp``
 frame, both in the world frame: (x, y, z, axis_x, axis_y, axis_z); the task layer turns them into
-the five constraints of a tool path (the rotation about the tool axis free) or six.  Signs as in
+the five constraints of a tool path, the rotation about the tool axis free (the robot's servo
+residual, ``model/tool_axis.py``).  Signs as in
 eq. (2.1), M qdd + k = g + tau: adam's gravity term G = dV/dq is -g, its bias force
 C qd + G gives k = bias - G.  V is m g z_c of the whole robot (a constant more or less does not
 matter).  Joints not listed as free are held at 0 (the stage of the robot without it).
@@ -18,6 +19,7 @@ import casadi as ca
 import numpy as np
 
 from poseopt.model.robot import Joint, Robot
+from poseopt.model.tool_axis import tool_servo
 from poseopt.model.urdf import moving_joints
 
 TASK_3D = ("x", "y", "z", "axis_x", "axis_y", "axis_z")
@@ -70,9 +72,10 @@ def spatial_robot(urdf: str, gravity: float = 9.81, locked: tuple[str, ...] = ()
     frames = [child[name] for name in names]
     points = [kd.forward_kinematics(frame, base, q)[:3, 3] for frame in ("world", *frames, "flange", "tcp")]
     joints = tuple(Joint(name, kind, lim.lower, lim.upper, lim.max_speed, lim.max_effort) for name, kind, lim in specs)
+    forward_kinematics = ca.Function("h", [q], [task], ["q"], ["tcp"])
     return Robot(
         joints=joints,
-        forward_kinematics=ca.Function("h", [q], [task], ["q"], ["tcp"]),
+        forward_kinematics=forward_kinematics,
         jacobian=ca.Function("J", [q], [ca.jacobian(task, q)], ["q"], ["J"]),
         mass_matrix=ca.Function("M", [q], [mass_matrix], ["q"], ["M"]),
         coriolis=ca.Function("k", [q, qd], [bias - weight], ["q", "qd"], ["k"]),
@@ -83,6 +86,7 @@ def spatial_robot(urdf: str, gravity: float = 9.81, locked: tuple[str, ...] = ()
         key_point_names=("base", *names, "flange", "tcp"),
         task_names=TASK_3D,
         locked=tuple((name, 0.0) for name in locked),
+        servo=tool_servo(forward_kinematics, n),
     )
 
 

@@ -4,7 +4,7 @@ the tool axis free -- five constraints on a robot whose task coordinates are (TC
 
 With b1, b2 two unit vectors orthogonal to a (and to each other), the residual is
 
-    r(q) = [ p_tcp(q) - p ;  b1' z(q) ;  b2' z(q) ]          (5,)
+    c(q, r) = [ p_tcp(q) - p ;  b1' z(q) ;  b2' z(q) ],   r = (p, b1, b2)          (5,)
 
 z the tool axis: zero exactly where the TCP is on p and z is parallel to a (the same direction,
 z' a > 0, is the branch the pose starts on).  Its Jacobian has five rows, and a robot of n joints
@@ -38,32 +38,45 @@ def axis_basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return a, b1, np.cross(a, b1)
 
 
+def tool_servo(forward_kinematics: ca.Function, n: int) -> ca.Function:
+    """(q, r) -> c(q, r), the residual above with r = (p, b1, b2) (9,): the servo constraint of
+    the tool task (eq. 5.5 in 3-D), for h(q) = (TCP, tool axis)."""
+    q, r = ca.SX.sym("q", n), ca.SX.sym("r", 9)
+    h = forward_kinematics(q)
+    c = ca.vertcat(h[:3] - r[:3], ca.dot(r[3:6], h[3:]), ca.dot(r[6:9], h[3:]))
+    return ca.Function("tool_servo", [q, r], [c], ["q", "r"], ["c"])
+
+
+def tool_reference(position: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """r = (p, b1, b2) of one TCP position and tool axis (the basis of :func:`axis_basis`)."""
+    _, b1, b2 = axis_basis(axis)
+    return np.concatenate([np.asarray(position, float), b1, b2])
+
+
 def tool_task(robot: Robot) -> ca.Function:
-    """(q, p, b1, b2) -> (r, dr/dq): the residual above and its Jacobian (5 x n)."""
-    q = ca.SX.sym("q", robot.n)
-    p, b1, b2 = (ca.SX.sym(name, 3) for name in ("p", "b1", "b2"))
-    h = robot.forward_kinematics(q)
-    r = ca.vertcat(h[:3] - p, ca.dot(b1, h[3:]), ca.dot(b2, h[3:]))
-    return ca.Function("tool_task", [q, p, b1, b2], [r, ca.jacobian(r, q)], ["q", "p", "b1", "b2"], ["r", "J"])
+    """(q, r) -> (c, dc/dq): the robot's servo residual and its Jacobian (5 x n for the tool task)."""
+    q, r = ca.SX.sym("q", robot.n), ca.SX.sym("r", robot.reference_dim)
+    c = robot.servo_function(q, r)
+    return ca.Function("tool_task", [q, r], [c, ca.jacobian(c, q)], ["q", "r"], ["c", "J"])
 
 
 def solve_pose(
     robot: Robot, position: np.ndarray, axis: np.ndarray, q0: np.ndarray, tol: float = 1e-10, max_iter: int = 50
 ) -> tuple[np.ndarray, float]:
     """A pose with the TCP at ``position`` and the tool axis along ``axis``, from ``q0`` by
-    Gauss-Newton steps q += J^+ (-r) (the minimum-norm step, eq. 4.4 with the 5-row task):
-    (q, |r|).  Joint limits are not enforced here."""
+    Gauss-Newton steps q += J^+ (-c) (the minimum-norm step, eq. 4.4 with the 5-row task):
+    (q, |c|).  Joint limits are not enforced here."""
     task = tool_task(robot)
-    a, b1, b2 = axis_basis(axis)
+    r = tool_reference(position, axis)
     q = np.asarray(q0, float).copy()
     for _ in range(max_iter):
-        r, jac = (np.asarray(x) for x in task(q, position, b1, b2))
-        r = r.ravel()
-        if np.linalg.norm(r) < tol:
+        c, jac = (np.asarray(x) for x in task(q, r))
+        c = c.ravel()
+        if np.linalg.norm(c) < tol:
             break
-        q = q - np.linalg.pinv(jac) @ r
-    r = np.asarray(task(q, position, b1, b2)[0]).ravel()
-    return q, float(np.linalg.norm(r))
+        q = q - np.linalg.pinv(jac) @ c
+    c = np.asarray(task(q, r)[0]).ravel()
+    return q, float(np.linalg.norm(c))
 
 
-__all__ = ["TASK_ROWS", "axis_basis", "solve_pose", "tool_task"]
+__all__ = ["TASK_ROWS", "axis_basis", "solve_pose", "tool_reference", "tool_servo", "tool_task"]

@@ -18,7 +18,8 @@ if TYPE_CHECKING:
 class FixedTiming:
     """What the loop needs to know about a task whose timing law is fixed (method C).
 
-    Each step's parameters: the references p(s(t)) at the horizon's collocation points, the path
+    Each step's parameters: the references r(s(t)) (p(s(t)) for a TCP task) at the horizon's
+    collocation points, the path
     time left after the horizon; its bounds: rest from ``rest_after`` past the path's end on (in
     ``end_pose`` where one is given: ``cyclic``).  The path is done at T = the timing law's duration.
     """
@@ -46,7 +47,7 @@ class FixedTiming:
 
     def _references(self, t0: float) -> np.ndarray:
         nlp = self.nlp
-        return self.path.position(self.timing.s(nlp.collocation_times(t0).ravel())).reshape(nlp.N, nlp.d, -1)
+        return self.path.reference(self.timing.s(nlp.collocation_times(t0).ravel())).reshape(nlp.N, nlp.d, -1)
 
     def step(self, x: np.ndarray, t0: float, u_prev: np.ndarray, plan: np.ndarray | None):
         nlp, end = self.nlp, self.timing.duration

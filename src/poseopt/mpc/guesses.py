@@ -21,7 +21,7 @@ def ik_states(
     times = np.concatenate([[t0], nlp.collocation_times(t0).ravel()])
     q = np.empty((len(times), n))
     q[0] = x0[:n]
-    for i, target in enumerate(references.reshape(-1, nlp.robot.task_dim), start=1):
+    for i, target in enumerate(references.reshape(-1, nlp.robot.reference_dim), start=1):
         q[i], _, _ = converge_pose(terms, q[i - 1], target, 1.0, 1e-10, 30, False)
     qd = np.gradient(q, times, axis=0, edge_order=2) if len(times) > 2 else np.zeros_like(q)
     return q[1:].reshape(big_n, d, n), qd[1:].reshape(big_n, d, n)
@@ -36,7 +36,7 @@ def extend_last_interval(nlp: HorizonNLP, terms: IKTerms, plan: np.ndarray, targ
     its velocity and is pulled onto its reference by IK within the joint ranges, with the torques
     of that motion.  (The residual drops from 4.66 to 0.17, scaled, but a step takes about 9 more
     IPOPT iterations: the shifted multipliers no longer fit the guess.)  ``targets(xs)`` gives the
-    (d, task_dim) references of the last interval from the extrapolated states xs (d, nx) (the
+    (d, reference_dim) references of the last interval from the extrapolated states xs (d, nx) (the
     task's; sMPPO's depend on s).
     """
     xs, us = nlp.unpack(np.array(plan, float))  # a copy: unpack's blocks are views

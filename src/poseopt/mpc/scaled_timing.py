@@ -337,7 +337,7 @@ class ScaledTiming:
             feed = float(np.clip(x[self.i_s + 1], 0.5 * top, top))
             s = np.minimum(length, x[self.i_s] + feed * (times - t0))
             sd = np.where(s < length, feed, 0.0)
-        q, qd = ik_states(nlp, terms, x, self.path.position(s.ravel()).reshape(nlp.N, nlp.d, -1), t0)
+        q, qd = ik_states(nlp, terms, x, self.path.reference(s.ravel()).reshape(nlp.N, nlp.d, -1), t0)
         xs = np.concatenate([q, qd, s[:, :, None], sd[:, :, None]], axis=2)
         tau = holding_torques(nlp, q)
         return nlp.pack(xs, np.concatenate([tau, np.zeros(tau.shape[:2] + (1,))], axis=2))
@@ -354,7 +354,7 @@ class ScaledTiming:
 
     def extend(self, terms: IKTerms, plan: np.ndarray, t0: float) -> np.ndarray:
         """The shifted plan with its new last interval moved on along the path at the feed."""
-        return extend_last_interval(self.nlp, terms, plan, lambda xs: self.path.position(xs[:, self.i_s]))
+        return extend_last_interval(self.nlp, terms, plan, lambda xs: self.path.reference(xs[:, self.i_s]))
 
     def applied(self, states: np.ndarray, controls: np.ndarray, t: float) -> str:
         """Keep the loss per metre of path so far (the progress weight), and stop a stalled run

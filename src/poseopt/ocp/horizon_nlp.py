@@ -239,7 +239,7 @@ class HorizonNLP:
         home: np.ndarray | None = None,
         return_time: float | None = None,
     ) -> np.ndarray:
-        """Parameter vector: x0, the references p(s(t_k,j)) (N, d, task_dim; none when time-scaled), hold
+        """Parameter vector: x0, the references r(s(t_k,j)) (N, d, reference_dim; none when time-scaled), hold
         time, credit, last control, which intervals lie after the task's end (``after_end``, see
         :meth:`after_end`; none by default), and (time-scaled) the intervals in which the path is
         done (``path_done``, (N,) 0/1: there s_j >= s_{j-1} is switched off, s = L and sd = 0 then

@@ -63,7 +63,7 @@ def build_horizon_nlp(
     c_mat, b_w = colloc.C, colloc.B
     n_tau = d if settings.formulation == "collocated" else 1
     x0 = ca.SX.sym("x0", nx)
-    refs = ca.SX.sym("refs", robot.task_dim, 0 if scaled_time else big_n * d)  # p(s(t_k,j)), column k*d + j - 1
+    refs = ca.SX.sym("refs", robot.reference_dim, 0 if scaled_time else big_n * d)  # r(s(t_k,j)), column k*d + j - 1
     remaining = ca.SX.sym("remaining")  # [s] how long the terminal pose counts as held (see parameters)
     credit = ca.SX.sym("credit")  # 1 while the task goes on past the horizon's end, else 0
     u_prev = ca.SX.sym("u_prev", nu)  # the control applied last, for the smoothing term
@@ -79,12 +79,13 @@ def build_horizon_nlp(
     tau_max = ca.DM(robot.max_effort)
     mass_matrix, coriolis, gravity = robot.mass_matrix, robot.coriolis, robot.gravity
     power = drives.power
-    p_of_s = path.casadi if scaled_time else None
+    r_of_s = path.casadi if scaled_time else None  # the servo reference r(s)
+    servo_c = robot.servo_function
 
     def interval(k_refs, after_k, done_k, feed, x_start, xs, scaled, last_u):
         """One interval's constraints, cost, drive energy and last control: its states ``xs`` and
         scaled controls ``scaled`` from ``x_start`` (the previous interval's last state) and
-        ``last_u`` (its last control); ``k_refs`` its references (task_dim, d), ``after_k`` / ``done_k``
+        ``last_u`` (its last control); ``k_refs`` its references (reference_dim, d), ``after_k`` / ``done_k``
         its after-the-end and path-done flags, ``feed`` feed_on."""
         us = [u_max * u for u in scaled]
         nodes = [x_start] + xs
@@ -104,8 +105,8 @@ def build_horizon_nlp(
                 # follows from sdd = 0 and this would be an active constraint on a fixed value
                 forward.append((s_j - nodes[j - 1][2 * n] + done_k) * SERVO_SCALE)
             if settings.formulation == "collocated" or j == d:
-                target = p_of_s(s_j) if scaled_time else k_refs[:, j - 1]  # eq. (6.3) / (5.10)
-                servo.append((robot.forward_kinematics(q_j) - target) * SERVO_SCALE)
+                target = r_of_s(s_j) if scaled_time else k_refs[:, j - 1]  # eq. (6.3) / (5.10)
+                servo.append(servo_c(q_j, target) * SERVO_SCALE)
             p_w, _, p_mech = power(tau_j, qd_j)
             energy += h * b_w[j - 1] * p_w
             # After the task's end only the losses count: there the robot holds at rest between
@@ -187,7 +188,7 @@ def build_horizon_nlp(
         p_all.numel(),
         p_at,
         u_max,
-        robot.task_dim,
+        robot.reference_dim,
     )
     return HorizonNLP(
         robot=robot,
@@ -221,7 +222,7 @@ def _interval_structure(
     n_p: int,
     p_at: dict[str, int],
     u_max: ca.DM,
-    task_dim: int,
+    reference_dim: int,
 ) -> IntervalStructure:
     """The horizon NLP as N copies of one interval's function and a terminal cost (see
     :class:`~poseopt.methods.structure.IntervalStructure`): the same expressions as the loop in
@@ -232,7 +233,7 @@ def _interval_structure(
     x_start, u_last, w_k = ca.SX.sym("x_start", nx), ca.SX.sym("u_last", nu), ca.SX.sym("w_k", per)
     xs = [w_k[j * nx : (j + 1) * nx] for j in range(d)]
     scaled = [w_k[d * nx + j * nu : d * nx + (j + 1) * nu] for j in range(n_tau)]
-    k_refs = None if scaled_time else ca.SX.sym("refs_k", task_dim, d)
+    k_refs = None if scaled_time else ca.SX.sym("refs_k", reference_dim, d)
     after_k, done_k, feed = ca.SX.sym("after_k"), ca.SX.sym("done_k", n_extra), ca.SX.sym("feed_on", n_extra)
     # (u_last: the last control scaled, as the previous interval's variables are; p's u_prev is divided by u_max)
     g_k, cost_k, _, _ = interval(
@@ -262,7 +263,9 @@ def _interval_structure(
     )
     q_index = np.hstack(
         [
-            np.zeros((big_n, 0), int) if scaled_time else p_at["refs"] + task_dim * d * k + np.arange(task_dim * d),
+            np.zeros((big_n, 0), int)
+            if scaled_time
+            else p_at["refs"] + reference_dim * d * k + np.arange(reference_dim * d),
             o_after + k,
             o_done + k if scaled_time else np.zeros((big_n, 0), int),
             np.full((big_n, n_extra), o_feed),

@@ -84,6 +84,10 @@ class ReferencePath:
         """p(s), clamped to the path's ends (the reference holds the end point past L)."""
         return self.spline(np.clip(s, 0.0, self.length))
 
+    def reference(self, s: np.ndarray | float) -> np.ndarray:
+        """The servo reference r(s) of a TCP-position task: p(s) itself, (N, dimension)."""
+        return self.position(s)
+
     def tangent(self, s: np.ndarray | float) -> np.ndarray:
         """dp/ds, a unit vector along the path."""
         return self.spline(np.clip(s, 0.0, self.length), 1)

@@ -16,8 +16,9 @@ from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
-from scipy.interpolate import make_interp_spline
+from scipy.interpolate import BSpline, make_interp_spline
 
 from poseopt.errors import ScenarioError
 from poseopt.path.spline import ReferencePath
@@ -49,24 +50,117 @@ class Frame:
     def directions(self, local: np.ndarray) -> np.ndarray:
         return np.asarray(local, float) @ self.rotation.T
 
+    def local(self, world: np.ndarray) -> np.ndarray:
+        """Coordinates in this frame of points given in the world, (N, 3)."""
+        return (np.asarray(world, float) - np.asarray(self.origin, float)) @ self.rotation
+
 
 @dataclass(frozen=True)
 class ToolPath:
-    """p(s) and a(s) in the world frame, s the TCP's arc length [m]."""
+    """p(s) and a(s) in the world frame, s the TCP's arc length [m]; where a method needs a path
+    it is one (``position``, ``tangent``, ... are p(s)'s), and its servo reference r(s) is
+    (p, b1, b2) (``model/tool_axis.py``)."""
 
-    position: ReferencePath  # 3-D
+    path: ReferencePath  # p(s), 3-D
     axes: np.ndarray  # (N, 3) unit tool axis at each waypoint
+    frame: Frame = Frame()  # the workpiece frame it was given in (figures draw the path in its x-y plane)
 
+    @classmethod
+    def in_frame(cls, planar: ReferencePath, frame: Frame, axis=(0.0, 0.0, -1.0)) -> ToolPath:
+        """A planar path (x, y in metres) laid into the frame's x-y plane, the tool axis ``axis`` in
+        the frame (its -z: normal to the plane, into the work).  A B-spline's image under a rigid
+        motion is the B-spline of its moved coefficients, so s stays the arc length exactly."""
+        spline = planar.spline
+        coeffs = np.asarray(spline.c, float)
+        lifted = frame.points(np.column_stack([coeffs, np.zeros(len(coeffs))]))
+        waypoints = frame.points(np.column_stack([planar.waypoints, np.zeros(len(planar.waypoints))]))
+        position = ReferencePath(
+            waypoints=waypoints,
+            spline=BSpline(spline.t, lifted, spline.k),
+            waypoint_s=planar.waypoint_s,
+            source=planar.source,
+            layout=planar.layout,
+        )
+        world_axis = frame.directions(np.asarray(axis, float)[None, :])
+        return cls(position, np.repeat(world_axis / np.linalg.norm(world_axis), len(waypoints), axis=0), frame)
+
+    # ------------------------------------------------------- p(s): what a ReferencePath gives
     @property
     def length(self) -> float:
-        return self.position.length
+        return self.path.length
+
+    @property
+    def waypoints(self) -> np.ndarray:
+        return self.path.waypoints
+
+    @property
+    def waypoint_s(self) -> np.ndarray:
+        return self.path.waypoint_s
+
+    @property
+    def source(self) -> str:
+        return self.path.source
+
+    @property
+    def layout(self):
+        return self.path.layout
+
+    def position(self, s: np.ndarray | float) -> np.ndarray:
+        return self.path.position(s)
+
+    def tangent(self, s: np.ndarray | float) -> np.ndarray:
+        return self.path.tangent(s)
+
+    def curvature_vector(self, s: np.ndarray | float) -> np.ndarray:
+        return self.path.curvature_vector(s)
+
+    # ------------------------------------------------------- a(s) and the servo reference
+    @cached_property
+    def helper(self) -> np.ndarray:
+        """The world axis least parallel to every tool axis of the path: b1(s) is it made
+        orthogonal to a(s), one choice for the whole path, so the basis turns smoothly with a."""
+        worst = np.max(np.abs(self.axes), axis=0)
+        return np.eye(3)[int(np.argmin(worst))]
+
+    @cached_property
+    def casadi(self) -> ca.Function:
+        """r(s) = (p, b1, b2) as a CasADi function (method D's servo constraint, eq. 6.3): p(s) from
+        the path's B-spline function (``ReferencePath.casadi``, never inlined), a(s) the axis spline
+        (going on along its end tangents outside [0, L], as p does), normalised, and b1, b2 from
+        it and :attr:`helper` as :meth:`reference` makes them."""
+        s = ca.MX.sym("s")
+        p = self.path.casadi(s)
+        if self._axis_spline is None:
+            a = ca.DM(self.axes[0])
+        else:
+            spline, length = self._axis_spline, self.length
+            coeffs = np.asarray(spline.c, float).reshape(-1).tolist()
+            f = ca.Function.bspline("a_bspline", [list(spline.t)], coeffs, [int(spline.k)], 3)
+            a0, a1 = ca.DM(spline(0.0)), ca.DM(spline(length))
+            d0, d1 = ca.DM(spline(0.0, 1)), ca.DM(spline(length, 1))
+            inside = f(ca.fmin(ca.fmax(s, 0.0), length))
+            raw = ca.if_else(s >= length, a1 + d1 * (s - length), ca.if_else(s <= 0.0, a0 + d0 * s, inside))
+            a = raw / ca.norm_2(raw)
+        e = ca.DM(self.helper)
+        b1 = e - ca.dot(a, e) * a
+        b1 = b1 / ca.norm_2(b1)
+        return ca.Function("r", [s], [ca.vertcat(p, b1, ca.cross(a, b1))], {"never_inline": True})
+
+    def reference(self, s: np.ndarray | float) -> np.ndarray:
+        """r(s) = (p, b1, b2), (N, 9): the TCP position and two unit vectors orthogonal to the
+        tool axis a(s), whose products with the TCP's z axis the servo constraint holds at zero."""
+        a = self.axis(s)
+        b1 = self.helper - (a @ self.helper)[:, None] * a
+        b1 /= np.linalg.norm(b1, axis=1, keepdims=True)
+        r = np.column_stack([np.atleast_2d(self.position(s)), b1, np.cross(a, b1)])
+        return r if np.ndim(s) else r[0]
 
     @cached_property
     def _axis_spline(self):
         """The cubic spline of the waypoints' axes over arc length (None: one axis throughout)."""
         if np.all(self.axes == self.axes[0]):
             return None
-        return make_interp_spline(self.position.waypoint_s, self.axes, k=min(3, len(self.axes) - 1))
+        return make_interp_spline(self.path.waypoint_s, self.axes, k=min(3, len(self.axes) - 1))
 
     def axis(self, s: np.ndarray) -> np.ndarray:
         """The unit tool axis at s, (N, 3)."""
@@ -98,7 +192,7 @@ def read_tool_path(path: Path, frame: Frame = Frame()) -> ToolPath:
             f"(at most {math.degrees(MAX_TURN):g} deg)",
         )
     position = ReferencePath.from_waypoints(frame.points(rows[:, :3]), source=str(path))
-    return ToolPath(position, axes)
+    return ToolPath(position, axes, frame)
 
 
 __all__ = ["Frame", "ToolPath", "read_tool_path"]

@@ -20,6 +20,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
 from poseopt.methods.registry import METHODS
+from poseopt.report.figures_3d import fig3_poses_3d, in_plane, plane_labels
 from poseopt.report.files import atomic_file
 from poseopt.report.path_figure import fig_path_feed
 
@@ -136,22 +137,24 @@ def fig6_paths(result: Result, zoom: float = 0.12, marker_every: float | None = 
     fig = Figure(figsize=(9.0, 4.2), layout="constrained")
     ax_all, ax_zoom = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.6, 1.0]})
     _, q, _ = _dense(result)
-    tcp = result.robot.tcp(q)
+    path = result.scenario.path
+    tcp = in_plane(path, result.robot.tcp(q))
     names = result.robot.key_point_names
-    flange = result.robot.point("flange", q) if "flange" in names else tcp
-    ref = result.evaluation.p_ref
-    corner = _sharpest_corner(result)
+    flange = in_plane(path, result.robot.point("flange", q)) if "flange" in names else tcp
+    ref = in_plane(path, result.evaluation.p_ref)
+    corner = in_plane(path, _sharpest_corner(result)[None, :])[0]
+    x_label, y_label = plane_labels(path)
     for ax in (ax_all, ax_zoom):
         ax.plot(ref[:, 0], ref[:, 1], color="0.6", lw=2.5, label="reference path")
         ax.plot(flange[:, 0], flange[:, 1], color="tab:orange", lw=1.0, label="flange (arm)")
         ax.plot(tcp[:, 0], tcp[:, 1], color="tab:blue", lw=0.8, ls="--", label="TCP (hexapod)")
         if marker_every:
             t_marks = np.arange(0.0, result.trajectory.t[-1], marker_every)
-            marks = result.robot.tcp(result.trajectory.sample(t_marks)[0])
+            marks = in_plane(path, result.robot.tcp(result.trajectory.sample(t_marks)[0]))
             ax.plot(marks[:, 0], marks[:, 1], "o", color="tab:red", ms=2.0, label=f"TCP every {marker_every:g} s")
         ax.set_aspect("equal")
-        ax.set_xlabel("x [m]")
-    ax_all.set_ylabel("y [m]")
+        ax.set_xlabel(x_label)
+    ax_all.set_ylabel(y_label)
     ax_all.set_title(f"{LABELS.get(result.method, result.method)}: TCP and flange paths", fontsize=9)
     ax_zoom.set_xlim(corner[0] - zoom, corner[0] + zoom)
     ax_zoom.set_ylim(corner[1] - zoom, corner[1] + zoom)
@@ -281,7 +284,8 @@ def figure_plan(results: Sequence[Result]) -> dict[str, Callable[[], Figure]]:
         plan["path_feed"] = lambda: fig_path_feed(results)
     ik = [r for r in results if r.method in ("ik", "energy-ik")]
     if ik:
-        plan["fig3_poses"] = lambda: fig3_poses(ik)
+        spatial = results[0].scenario.spatial
+        plan["fig3_poses"] = (lambda: fig3_poses_3d(ik)) if spatial else (lambda: fig3_poses(ik))
         plan["fig4_states"] = lambda: fig4_states(ik)
     scaled = [r for r in results if r.method == "smppo"]
     if scaled:

@@ -25,12 +25,17 @@ from poseopt.trajectory import UNFINISHED, CollocationTrajectory, Trajectory
 
 
 def trajectory_columns(joints: list[str], task: tuple[str, ...]) -> list[str]:
-    """trajectory.csv's header for these joints and task coordinates (("x", "y"): the planar TCP)."""
+    """trajectory.csv's header for these joints and task coordinates (("x", "y"): the planar TCP;
+    ("x", "y", "z", "axis_x", "axis_y", "axis_z"): a 3-D TCP and its tool axis, spec robots-3d)."""
+    position = [a for a in task if not a.startswith("axis_")]
+    axis = [a for a in task if a.startswith("axis_")]
     return (
         ["t", "s"]
         + [f"{p}_{j}" for p in ("q", "qd", "qdd", "tau") for j in joints]
-        + [f"p_ref_{a}" for a in task]
-        + [f"tcp_{a}" for a in task]
+        + [f"p_ref_{a}" for a in position]
+        + [f"tcp_{a}" for a in position]
+        + [f"axis_ref_{a[5:]}" for a in axis]
+        + axis
         + ["P_w", "P_loss", "P_mech"]
     )
 
@@ -64,7 +69,10 @@ def write_atomic(path: Path, text: str) -> None:
 
 def trajectory_table(result: Result) -> np.ndarray:
     tr, ev = result.trajectory, result.evaluation
-    return np.column_stack([tr.t, tr.s, tr.q, tr.qd, tr.qdd, tr.tau, ev.p_ref, ev.tcp, ev.P_w, ev.P_loss, ev.P_mech])
+    axes = [ev.axis_ref, ev.axis] if ev.axis is not None else []
+    return np.column_stack(
+        [tr.t, tr.s, tr.q, tr.qd, tr.qdd, tr.tau, ev.p_ref, ev.tcp, *axes, ev.P_w, ev.P_loss, ev.P_mech]
+    )
 
 
 OUTPUTS = ("trajectory.csv", "summary.json", "scenario.toml")  # the result files of every method
@@ -83,13 +91,17 @@ def write_result(result: Result, folder: str | Path) -> Path:
     """
     folder = Path(folder)
     files = {}
-    for key, value in result.scenario.path_spec.items():
-        source = PATH_SOURCES.get(key)
-        if source is not None and source.file:
-            name = Path(value).name
-            files[value] = name if name not in OUTPUTS else f"input_{name}"
-            with atomic_file(folder / files[value]) as tmp:
-                shutil.copyfile(value, tmp)
+    inputs = [v for k, v in result.scenario.path_spec.items() if k in PATH_SOURCES and PATH_SOURCES[k].file]
+    cell = result.scenario.cell
+    if cell is not None and not cell.name:  # an arm from the scenario's URDF file
+        inputs.append(cell.cell.source)
+    for value in inputs:
+        name = Path(value).name
+        files[value] = name if name not in OUTPUTS + ("robot.urdf",) else f"input_{name}"
+        with atomic_file(folder / files[value]) as tmp:
+            shutil.copyfile(value, tmp)
+    if cell is not None:  # the composed robot as solved (spec robots-3d: "robot.urdf")
+        write_atomic(folder / "robot.urdf", cell.urdf)
     write_atomic(folder / "scenario.toml", scenario_toml(result.scenario, files))
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")

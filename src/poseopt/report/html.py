@@ -95,6 +95,14 @@ def write_html_report(
         + "</li>"
         for m, s in summaries.items()
     )
+    view = ""
+    if scenario.spatial:  # the interactive 3-D view (plotly, its JavaScript inline: works offline)
+        from poseopt.report.view_3d import view_3d_html
+
+        view = (
+            "<h2>The motion in 3-D</h2><p>Drag to rotate, scroll to zoom, play or scrub the motion; the "
+            f"dotted lines are the flange paths.</p>{view_3d_html(results)}"
+        )
     text = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>poseopt: {esc(scenario.name)}</title>
 {STYLE}</head><body>
@@ -110,7 +118,7 @@ applied torques for the collocation methods), with its share of A's E beside the
 drive's power at zero.</p>
 <ul>{status}</ul>
 {"".join(f"<p>{esc(n)}</p>" for n in notes)}
-<h2>Figures</h2>
+{view}<h2>Figures</h2>
 {"".join(figures)}
 <h2>Scenario (merged)</h2>
 <pre>{esc(json.dumps(scenario.data, indent=2, sort_keys=True, default=str))}</pre>

@@ -15,6 +15,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from poseopt.path.contour import blend_spans
+from poseopt.report.figures_3d import in_plane, plane_labels
 
 if TYPE_CHECKING:
     from poseopt.api import Result
@@ -28,7 +29,7 @@ def fig_path_feed(results: Sequence[Result], rapid_feed: float | None = None) ->
     grid = fig.add_gridspec(2, 3, height_ratios=[1.5, 1.0])
     ax_path, ax_zoom, ax_feed = fig.add_subplot(grid[0, :2]), fig.add_subplot(grid[0, 2]), fig.add_subplot(grid[1, :])
     s = np.linspace(0.0, path.length, 20001)
-    p = path.position(s)
+    p = in_plane(path, path.position(s))  # (a 3-D tool path: in its workpiece frame, where the layout is)
     spans = blend_spans(layout) if layout is not None else []
     for ax in (ax_path, ax_zoom):
         ax.plot(p[:, 0], p[:, 1], color="0.2", lw=1.0, label="path followed")
@@ -38,7 +39,7 @@ def fig_path_feed(results: Sequence[Result], rapid_feed: float | None = None) ->
                     q = g.evaluate(np.linspace(0, g.length, 50))[0]
                     ax.plot(q[:, 0], q[:, 1], color="tab:blue", lw=1.2, ls="--")
             for (a, b), info in zip(spans, layout.blends):
-                q = path.position(np.linspace(a, b, 60))
+                q = in_plane(path, path.position(np.linspace(a, b, 60)))
                 ax.plot(q[:, 0], q[:, 1], color="tab:red", lw=2.0)
                 ax.plot(
                     [q[0, 0], info.corner[0], q[-1, 0]],
@@ -48,8 +49,8 @@ def fig_path_feed(results: Sequence[Result], rapid_feed: float | None = None) ->
                     ls=":",
                 )
         ax.set_aspect("equal")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
+        ax.set_xlabel(plane_labels(path)[0])
+        ax.set_ylabel(plane_labels(path)[1])
     ax_path.plot(*p[0], "o", color="tab:green", label="start")
     ax_path.plot([], [], color="tab:red", lw=2.0, label="blends")
     ax_path.plot([], [], color="0.5", lw=0.8, ls=":", label="programmed corners")

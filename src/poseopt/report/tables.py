@@ -45,8 +45,9 @@ def _share(value: float, of: float | None) -> str:
 
 def paper_applies(scenario) -> bool:
     """Whether the paper's figures are a comparison for this scenario: on its reference path only
-    (another path -- a part, a contour -- has nothing of the paper's to compare with)."""
-    return "reference" in scenario.path_spec
+    and planar robot (another path -- a part, a contour -- or a robot in 3-D has nothing of the
+    paper's to compare with)."""
+    return "reference" in scenario.path_spec and not scenario.spatial
 
 
 def comparison_rows(

@@ -1,0 +1,79 @@
+"""Figures of a robot in 3-D (a cell from URDF): the robot as a stick figure at several instants
+with the TCP and flange paths, and the workpiece-plane view the planar figures draw.
+
+The planar figures (``figures.py``, ``path_figure.py``) draw a 3-D tool path in the x-y plane of
+its workpiece frame (:func:`in_plane`): where the path lies in that plane, as the built-in
+``kr210`` path does, the picture is the planar reference's.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+from matplotlib import colormaps
+from matplotlib.figure import Figure
+
+if TYPE_CHECKING:
+    from poseopt.api import Result
+
+
+def in_plane(path, points: np.ndarray) -> np.ndarray:
+    """World points (N, 2 or 3) as the planar figures draw them: a 3-D tool path's in the x-y plane
+    of its workpiece frame, a planar path's as they are."""
+    frame = getattr(path, "frame", None)
+    points = np.asarray(points, float)
+    if frame is None or points.shape[-1] < 3:
+        return points
+    return frame.local(points[..., :3])[..., :2]
+
+
+def plane_labels(path) -> tuple[str, str]:
+    """The axis labels of :func:`in_plane`'s coordinates."""
+    if getattr(path, "frame", None) is None:
+        return "x [m]", "y [m]"
+    return "workpiece x [m]", "workpiece y [m]"
+
+
+def fig3_poses_3d(results: Sequence[Result], instants: int = 7) -> Figure:
+    """The robot as a stick figure (base, each joint, flange, TCP) at ``instants`` equally spaced
+    times, with the reference path, the TCP's and the flange's paths, one 3-D panel per method."""
+    fig = Figure(figsize=(7.5, 6.0 * len(results)), layout="constrained")
+    cmap = colormaps["viridis"]
+    for row, result in enumerate(results):
+        ax = fig.add_subplot(len(results), 1, row + 1, projection="3d")
+        tr, robot = result.trajectory, result.robot
+        idx = np.linspace(0, len(tr.t) - 1, instants).round().astype(int)
+        pts = robot.points(tr.q[idx])  # (instants, points, 3)
+        ref = result.evaluation.p_ref
+        ax.plot(*ref.T, color="0.5", lw=1.5, label="reference path")
+        flange = robot.point("flange", tr.q)
+        ax.plot(*flange.T, color="tab:orange", lw=0.8, label="flange")
+        names = list(robot.key_point_names)
+        chain = [i for i, n in enumerate(names) if n != "base"]
+        for j, p in enumerate(pts):
+            c = cmap(j / max(1, len(idx) - 1))
+            ax.plot(*p[chain].T, "-o", color=c, lw=1.6, ms=2.5)
+        if robot.joints[0].kind == "prismatic":  # the track's stroke
+            first = robot.joints[0]
+            ends = np.array([np.r_[first.lower, tr.q[0, 1:]], np.r_[first.upper, tr.q[0, 1:]]])
+            stroke = robot.points(ends)[:, names.index(first.name), :]
+            ax.plot(*stroke.T, color="0.3", lw=4, solid_capstyle="butt", label=first.name)
+        everything = np.vstack([pts.reshape(-1, 3), ref])
+        centre, half = everything.mean(axis=0), 0.55 * np.ptp(everything, axis=0).max()
+        ax.set(xlim=(centre[0] - half, centre[0] + half), ylim=(centre[1] - half, centre[1] + half))
+        ax.set(zlim=(max(0.0, centre[2] - half), max(0.0, centre[2] - half) + 2 * half))
+        ax.set_box_aspect((1, 1, 1))
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_zlabel("z [m]")
+        ax.view_init(elev=20, azim=-120)
+        ax.set_title(
+            f"{result.method}: robot at {instants} instants (dark: t = 0, light: t = {tr.t[-1]:.0f} s)", fontsize=9
+        )
+        ax.legend(loc="upper left", fontsize=7)
+    return fig
+
+
+__all__ = ["fig3_poses_3d", "in_plane", "plane_labels"]

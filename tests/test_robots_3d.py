@@ -1,0 +1,263 @@
+"""The 3-D scenarios end to end: the built-in ``kr210`` (a KUKA KR210 L150 on a track, from the
+rtb-data URDF) and an arm from a URDF file (example-robot-data's UR10), loaded, checked and run by
+the IK methods; the written result against Pinocchio on the written ``robot.urdf``.
+
+Facts asserted: the TCP on p(s) and the tool axis along a(s) at every sample; the energy balance
+int tau'qd dt = dV (at rest at both ends); the ``tau`` columns are the URDF's inverse dynamics and
+the ``tcp``/``axis`` columns its forward kinematics; method B uses the rotation about the tool axis
+and spends less than A; the effort limits in kr210.toml follow from their rule.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+import tomllib
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import poseopt
+from poseopt.report.files import write_result
+
+pin = pytest.importorskip("pinocchio")
+
+SHORT = """
+base = "kr210"
+[path]
+cube_edge = 0.3
+[timing]
+duration = 12.0
+[methods.ik]
+dt = 0.004
+[methods.energy-ik]
+dt = 0.004
+"""
+
+
+@pytest.fixture(scope="module")
+def short(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("kr210")
+    (folder / "short.toml").write_text(SHORT)
+    return poseopt.load_scenario(folder / "short.toml")
+
+
+@pytest.fixture(scope="module")
+def ik_results(short, tmp_path_factory):
+    out = {}
+    for method in ("ik", "energy-ik"):
+        result = poseopt.run(short, method)
+        folder = write_result(result, tmp_path_factory.mktemp(method))
+        out[method] = (result, folder)
+    return out
+
+
+def test_the_kr210_scenarios_are_the_cell_with_five_task_constraints():
+    plain, staged = poseopt.load_scenario("kr210"), poseopt.load_scenario("kr210-stage")
+    arm = ["track"] + [f"joint_a{i}" for i in range(1, 7)]
+    assert plain.robot.names == arm and plain.reduced_robot.names == arm
+    assert staged.robot.names == arm + ["stage_x", "stage_y", "stage_z"] and staged.reduced_robot.names == arm
+    assert plain.robot.servo_rows == 5 and plain.robot.reference_dim == 9  # TCP (3) + the tool axis (2)
+    # the test plane: the ISO path in the workpiece frame's x-y plane, the tool axis its -z (world +y)
+    path = plain.path
+    local = path.frame.local(path.position(np.linspace(0.0, path.length, 50)))
+    planar = poseopt.load_scenario("paper").path  # the same path about the plane's origin (P1)
+    assert np.abs(local[:, 2]).max() < 1e-12
+    assert np.abs(local[:, :2]).max() == pytest.approx(np.abs(planar.waypoints - [1.8, 1.0]).max(), abs=1e-3)
+    assert np.allclose(path.axis([0.0, 3.0]), [0.0, 1.0, 0.0], atol=1e-12)
+    assert path.length == pytest.approx(poseopt.load_scenario("paper").path.length, rel=0.02)
+
+
+def test_the_ik_methods_keep_the_tcp_on_the_path_and_the_tool_axis_along_it(ik_results):
+    for method, (result, _) in ik_results.items():
+        ev = result.evaluation
+        assert result.summary()["status"] == "ok", method
+        assert ev.max_error_m < 1e-8 and ev.max_error_dense_m < 1e-6, method  # (dense: between 4 ms samples)
+        assert np.abs(ev.axis_error).max() < 1e-7, method  # [rad] at every sample
+        assert np.allclose(ev.axis_ref, [0.0, 1.0, 0.0], atol=1e-12)
+
+
+def test_energy_ik_turns_the_tool_about_its_axis_and_spends_less(ik_results):
+    """The rotation about the tool axis is free: B moves it (the TCP frame's x axis turns about the
+    tool axis relative to A's at the same instant) and saves energy with it and the track."""
+    (a, _), (b, folder_b) = ik_results["ik"], ik_results["energy-ik"]
+    spent = {k: r.evaluation.energy_J - r.evaluation.energy_potential_change_J for k, (r, _) in ik_results.items()}
+    assert spent["energy-ik"] < 0.97 * spent["ik"]
+    model = pin.buildModelFromXML((folder_b / "robot.urdf").read_text())
+    frame = model.getFrameId("tcp")
+
+    def x_axes(result):
+        out = []
+        for q in result.trajectory.q[::50]:
+            data = model.createData()
+            pin.framesForwardKinematics(model, data, _to_pin(model, result.robot.names, q))
+            out.append(data.oMf[frame].rotation[:, 0])
+        return np.array(out)
+
+    xa, xb = x_axes(a), x_axes(b)
+    axis = b.evaluation.axis[::50]
+    turn = np.arctan2(np.einsum("ij,ij->i", np.cross(xa, xb), axis), np.einsum("ij,ij->i", xa, xb))
+    assert np.abs(turn).max() > 0.2  # [rad] B turns the tool about its axis ...
+    assert np.abs(np.einsum("ij,ij->i", xb, axis)).max() < 1e-7  # ... which stays the TCP frame's z
+
+
+def _to_pin(model, names, q):
+    qp = pin.neutral(model)
+    for name, v in zip(names, q):
+        qp[model.idx_qs[model.getJointId(name)]] = v
+    return qp
+
+
+def _columns(folder: Path) -> dict[str, np.ndarray]:
+    with open(folder / "trajectory.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    data = np.array(rows[1:], float)
+    return {name: data[:, i] for i, name in enumerate(rows[0])}
+
+
+def test_the_written_result_is_the_written_urdf_s_dynamics_and_kinematics(ik_results):
+    """trajectory.csv's columns (spec robots-3d) against Pinocchio on robot.urdf, gravity 9.81 along
+    -z: tau = RNEA(q, qd, qdd), tcp = the tcp frame's origin, axis = its z axis."""
+    result, folder = ik_results["energy-ik"]
+    cols = _columns(folder)
+    names = result.robot.names
+    expected = (
+        ["t", "s"]
+        + [f"{p}_{j}" for p in ("q", "qd", "qdd", "tau") for j in names]
+        + [f"{p}_{a}" for p in ("p_ref", "tcp") for a in "xyz"]
+        + [f"{p}_{a}" for p in ("axis_ref", "axis") for a in "xyz"]
+        + ["P_w", "P_loss", "P_mech"]
+    )
+    assert list(cols) == expected
+    model = pin.buildModelFromXML((folder / "robot.urdf").read_text())
+    model.gravity.linear = np.array([0.0, 0.0, -9.81])
+    data, frame = model.createData(), model.getFrameId("tcp")
+    order = [model.idx_vs[model.getJointId(n)] for n in names]
+    for i in np.linspace(0, len(cols["t"]) - 1, 15).round().astype(int):
+        q, qd, qdd = (np.array([cols[f"{p}_{j}"][i] for j in names]) for p in ("q", "qd", "qdd"))
+        v, a = np.zeros(model.nv), np.zeros(model.nv)
+        v[order], a[order] = qd, qdd
+        tau = pin.rnea(model, data, _to_pin(model, names, q), v, a)[order]
+        written = np.array([cols[f"tau_{j}"][i] for j in names])
+        assert np.allclose(written, tau, rtol=1e-9, atol=1e-6 * np.abs(tau).max())
+        pin.framesForwardKinematics(model, data, _to_pin(model, names, q))
+        pose = data.oMf[frame]
+        assert np.allclose([cols[f"tcp_{a}"][i] for a in "xyz"], pose.translation, atol=1e-12)
+        assert np.allclose([cols[f"axis_{a}"][i] for a in "xyz"], pose.rotation[:, 2], atol=1e-12)
+    limits = {j.name: j for j in result.robot.joints}
+    for name in names:  # the limits poseopt enforced are the URDF's
+        jid = model.getJointId(name)
+        k = model.idx_vs[jid]
+        assert model.effortLimit[k] == pytest.approx(limits[name].max_effort)
+        assert model.velocityLimit[k] == pytest.approx(limits[name].max_speed)
+
+
+def test_energy_balance_of_a_motion_from_rest_to_rest(ik_results):
+    """int tau'qd dt = dT + dV, and dT = 0 from rest to rest: the mechanical energy is the potential
+    energy gained (the drives' kb = 1, no gears)."""
+    for method, (result, _) in ik_results.items():
+        ev = result.evaluation
+        assert ev.energy_mech_J == pytest.approx(ev.energy_potential_change_J, rel=1e-5, abs=1e-3), method
+
+
+def test_the_kr210_effort_limits_follow_from_their_rule():
+    """kr210.toml's [robot.efforts]: 1.5 x each joint's largest static torque over A's poses (a1 and
+    a6, unloaded by gravity: 1.5 x A's motion's largest torque), to the 4 digits written there."""
+    from poseopt.model.cells import effort_rule
+
+    scenario = poseopt.load_scenario("kr210")
+    result = poseopt.run(scenario, "ik")
+    rule = effort_rule(result.robot, result.trajectory.q, result.trajectory.tau)
+    written = {j.name: j.max_effort for j in scenario.robot.joints if j.name in rule}
+    assert written.keys() == rule.keys()
+    for name, value in rule.items():
+        assert written[name] == pytest.approx(value, rel=2e-3), name
+
+
+def _ur10_urdf() -> Path:
+    dist = metadata.distribution("example-robot-data")
+    return Path(dist.locate_file("cmeel.prefix/share/example-robot-data/robots/ur_description/urdf/ur10_robot.urdf"))
+
+
+UR10 = """
+name = "ur10-track"
+[robot]
+urdf = "{urdf}"
+flange = "tool0"
+mount = [0.0, 0.0, 0.5]
+[robot.track]
+range = [-0.5, 2.0]
+max_speed = 1.0
+max_effort = 5000.0
+mass = 200.0
+[robot.tool]
+mass = 3.0
+com = [0.0, 0.0, 0.05]
+tcp = [0.0, 0.0, 0.15]
+[drives]
+ka = 1e-4
+[path]
+reference = "iso9283"
+center = [0.0, 0.0]
+cube_edge = 0.25
+frame = {{ origin = [0.6, 0.7, 0.3], rpy = [0.0, 0.0, 0.0] }}
+[timing]
+duration = 10.0
+[methods.ik]
+dt = 0.005
+"""
+
+
+def test_an_arm_from_its_urdf_on_a_track_runs_too(tmp_path):
+    """Not one robot's code: example-robot-data's UR10 (efforts from its URDF) on a track, the
+    ISO path in a horizontal plane machined from above (the tool axis world -z)."""
+    (tmp_path / "ur10.toml").write_text(UR10.format(urdf=_ur10_urdf()))
+    scenario = poseopt.load_scenario(tmp_path / "ur10.toml")
+    assert scenario.robot.n == 7 and scenario.robot.joints[1].max_effort == pytest.approx(330.0)
+    result = poseopt.run(scenario, "ik")
+    assert result.evaluation.max_error_m < 1e-8 and np.abs(result.evaluation.axis_error).max() < 1e-7
+    assert np.allclose(result.evaluation.axis_ref, [0.0, 0.0, -1.0], atol=1e-12)
+    folder = write_result(result, tmp_path / "out")
+    back = tomllib.loads((folder / "scenario.toml").read_text())
+    assert back["robot"]["urdf"] == "ur10_robot.urdf" and (folder / "ur10_robot.urdf").is_file()
+    again = poseopt.load_scenario(folder / "scenario.toml")  # the written scenario loads back
+    assert again.robot.names == scenario.robot.names
+    assert np.allclose(again.path.reference(np.linspace(0, 1, 5)), scenario.path.reference(np.linspace(0, 1, 5)))
+    assert json.loads((folder / "summary.json").read_text())["max_axis_error_deg"] < 1e-5
+
+
+@pytest.mark.parametrize(
+    "toml,words",
+    [
+        ('base = "kr210"\n[robot]\ncell = "kr999"\n', "robot.cell: must be one of"),
+        ('base = "kr210"\n[robot]\nurdf = "arm.urdf"\n', "set robot.cell (a built-in cell) or robot.urdf"),
+        ('base = "kr210"\n[robot.efforts]\njoint_a2 = -1.0\n', "robot.efforts.joint_a2: must be > 0"),
+        ('base = "kr210"\n[robot.links.no_such_link]\nmass = 1.0\n', "robot.links.no_such_link: no such link"),
+        ('base = "kr210"\n[path]\nframe = { origin = [1, 2] }\n', "path.frame.origin: must be a list of 3 numbers"),
+        ('base = "paper"\n[path]\nframe = { origin = [1, 2, 3] }\n', "path.frame: places a path for a 3-D robot"),
+        ('base = "kr210"\n[robot.track]\nrange = [1.0, -1.0]\n', "robot.track.range: must be [lower, upper]"),
+    ],
+)
+def test_bad_3d_input_is_one_line_naming_the_field(tmp_path, toml, words):
+    (tmp_path / "bad.toml").write_text(toml)
+    done = subprocess.run(
+        [sys.executable, "-m", "poseopt", "validate", str(tmp_path / "bad.toml")], capture_output=True, text=True
+    )
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and words in lines[0] and "Traceback" not in done.stderr, done.stderr
+
+
+def test_a_urdf_without_efforts_needs_them(tmp_path):
+    text = _ur10_urdf().read_text().replace('effort="330.0"', 'effort="0"', 1)
+    (tmp_path / "arm.urdf").write_text(text)
+    (tmp_path / "arm.toml").write_text(UR10.format(urdf="arm.urdf"))
+    done = subprocess.run(
+        [sys.executable, "-m", "poseopt", "validate", str(tmp_path / "arm.toml")], capture_output=True, text=True
+    )
+    assert done.returncode == 2
+    assert "robot.efforts.shoulder_pan_joint: needs an effort limit" in done.stderr.strip().splitlines()[0]
