@@ -105,6 +105,26 @@ def test_energy_ik_turns_the_tool_about_its_axis_and_spends_less(ik_results):
     assert np.abs(np.einsum("ij,ij->i", xb, axis)).max() < 1e-7  # ... which stays the TCP frame's z
 
 
+def test_the_full_orientation_holds_the_rotation_about_the_tool_axis_and_costs_energy(short, ik_results, tmp_path):
+    """``[task] orientation = "full"``: six rows, the TCP frame's x axis held at +-b1(s) (no turn
+    about the tool axis), and B, without that freedom, spends more than with it."""
+    (tmp_path / "full.toml").write_text(SHORT + '[task]\norientation = "full"\n')
+    full = poseopt.load_scenario(tmp_path / "full.toml")
+    assert full.robot.servo_rows == 6 and short.robot.servo_rows == 5
+    fixed = poseopt.run(full, "energy-ik")
+    assert fixed.evaluation.max_error_m < 1e-8 and np.abs(fixed.evaluation.axis_error).max() < 1e-7
+    c = np.asarray(
+        full.robot.servo_jacobian.map(len(fixed.trajectory.q))(
+            fixed.trajectory.q.T, full.path.reference(fixed.trajectory.s).T
+        )[0]
+    )
+    assert np.abs(c).max() < 1e-8  # all six rows, the sixth b2' x(q) among them, at every sample
+    free = ik_results["energy-ik"][0].evaluation
+    spent_free = free.energy_J - free.energy_potential_change_J
+    spent_fixed = fixed.evaluation.energy_J - fixed.evaluation.energy_potential_change_J
+    assert spent_fixed > 1.01 * spent_free  # the rotation about the tool axis saves energy
+
+
 def _to_pin(model, names, q):
     qp = pin.neutral(model)
     for name, v in zip(names, q):

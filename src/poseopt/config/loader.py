@@ -53,6 +53,12 @@ def _validate(data: dict, origin: Origin, label: str) -> Scenario:
     description = top.string("description", "")
     robot = top.table("robot")
     cell = read_cell(robot) if is_cell(robot) else None
+    task = top.table("task", required=False)
+    if cell is not None:
+        cell = dataclasses.replace(cell, orientation=task.string("orientation", "axis", choices=("axis", "full")))
+    elif task.has("orientation"):
+        task.fail("orientation", "is for a 3-D robot ([robot] cell or urdf); a planar robot's task is its TCP")
+    task.done()
     chain = _chain(robot) if cell is None else None
     joints = _joint_ranges(chain, cell)
     drives = _drives(top.table("drives"), list(joints))

@@ -27,8 +27,10 @@ def scenario_data(scenario: Scenario, files: dict[str, str] | None = None) -> di
     drives, names = scenario.drives, scenario.joint_names
     path = {k: (files or {}).get(v, v) if isinstance(v, str) else v for k, v in scenario.path_spec.items()}
     settings = {"ik": scenario.ik, "energy-ik": scenario.energy_ik, "mppo": scenario.mppo, "smppo": scenario.smppo}
+    task = {}
     if scenario.cell is not None:
         robot = cell_data(scenario.cell, (files or {}).get(scenario.cell.cell.source))
+        task = {"task": {"orientation": scenario.cell.orientation}}
     else:
         robot = _chain_data(scenario.chain)
     return _plain(
@@ -36,6 +38,7 @@ def scenario_data(scenario: Scenario, files: dict[str, str] | None = None) -> di
             "name": scenario.name,
             "description": scenario.description,
             "robot": robot,
+            **task,
             "drives": {k: dict(zip(names, getattr(drives, k), strict=True)) for k in ("ka", "kb", "gear")},
             "path": path,
             "timing": dict(scenario.timing_spec),

@@ -82,6 +82,7 @@ class CellSpec:
     cell: Cell
     gravity: float = 9.81  # [m/s^2] along -z
     name: str = ""  # the built-in cell's name ("kr210"); "" for an arm from the scenario's URDF file
+    orientation: str = "axis"  # [task] orientation: "axis" (the rotation about the tool axis free) or "full"
 
     @cached_property
     def urdf(self) -> str:
@@ -97,10 +98,10 @@ class CellSpec:
         return [name for name, _, _ in moving_joints(self.urdf)]
 
     def robot(self) -> Robot:
-        return spatial_robot(self.urdf, self.gravity)
+        return spatial_robot(self.urdf, self.gravity, orientation=self.orientation)
 
     def reduced_robot(self) -> Robot:
-        return spatial_robot(self.urdf, self.gravity, locked=self.additional_joints)
+        return spatial_robot(self.urdf, self.gravity, locked=self.additional_joints, orientation=self.orientation)
 
     def seed_pose(self, robot: Robot, p0: np.ndarray) -> np.ndarray:
         """Where the start pose's search begins: every arm joint at 0 (clipped into its range; the

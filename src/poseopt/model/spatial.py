@@ -46,9 +46,10 @@ def _prismatic_motion_subspace() -> None:
     StdJoint._poseopt_prismatic = True
 
 
-def spatial_robot(urdf: str, gravity: float = 9.81, locked: tuple[str, ...] = ()) -> Robot:
+def spatial_robot(urdf: str, gravity: float = 9.81, locked: tuple[str, ...] = (), orientation: str = "axis") -> Robot:
     """The :class:`Robot` of a composed URDF (its ``tcp`` frame the task), gravity along -z,
-    the ``locked`` joints held at 0."""
+    the ``locked`` joints held at 0; its servo residual the tool task's five rows (``orientation
+    = "axis"``: the rotation about the tool axis free) or six (``"full"``)."""
     from adam import Representations
     from adam.casadi import KinDynComputations
 
@@ -73,6 +74,7 @@ def spatial_robot(urdf: str, gravity: float = 9.81, locked: tuple[str, ...] = ()
     points = [kd.forward_kinematics(frame, base, q)[:3, 3] for frame in ("world", *frames, "flange", "tcp")]
     joints = tuple(Joint(name, kind, lim.lower, lim.upper, lim.max_speed, lim.max_effort) for name, kind, lim in specs)
     forward_kinematics = ca.Function("h", [q], [task], ["q"], ["tcp"])
+    x_axis = ca.Function("x_axis", [q], [pose[:3, 0]], ["q"], ["x"])
     return Robot(
         joints=joints,
         forward_kinematics=forward_kinematics,
@@ -86,7 +88,7 @@ def spatial_robot(urdf: str, gravity: float = 9.81, locked: tuple[str, ...] = ()
         key_point_names=("base", *names, "flange", "tcp"),
         task_names=TASK_3D,
         locked=tuple((name, 0.0) for name in locked),
-        servo=tool_servo(forward_kinematics, n),
+        servo=tool_servo(forward_kinematics, n, x_axis if orientation == "full" else None),
     )
 
 

@@ -38,13 +38,17 @@ def axis_basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return a, b1, np.cross(a, b1)
 
 
-def tool_servo(forward_kinematics: ca.Function, n: int) -> ca.Function:
+def tool_servo(forward_kinematics: ca.Function, n: int, x_axis: ca.Function | None = None) -> ca.Function:
     """(q, r) -> c(q, r), the residual above with r = (p, b1, b2) (9,): the servo constraint of
-    the tool task (eq. 5.5 in 3-D), for h(q) = (TCP, tool axis)."""
+    the tool task (eq. 5.5 in 3-D), for h(q) = (TCP, tool axis).  With ``x_axis`` (q -> the TCP
+    frame's x axis) a sixth row b2' x(q) fixes the rotation about the tool axis too (``[task]
+    orientation = "full"``): x(q) is then +-b1(s), the side the start pose is on."""
     q, r = ca.SX.sym("q", n), ca.SX.sym("r", 9)
     h = forward_kinematics(q)
-    c = ca.vertcat(h[:3] - r[:3], ca.dot(r[3:6], h[3:]), ca.dot(r[6:9], h[3:]))
-    return ca.Function("tool_servo", [q, r], [c], ["q", "r"], ["c"])
+    rows = [h[:3] - r[:3], ca.dot(r[3:6], h[3:]), ca.dot(r[6:9], h[3:])]
+    if x_axis is not None:
+        rows.append(ca.dot(r[6:9], x_axis(q)))
+    return ca.Function("tool_servo", [q, r], [ca.vertcat(*rows)], ["q", "r"], ["c"])
 
 
 def tool_reference(position: np.ndarray, axis: np.ndarray) -> np.ndarray:

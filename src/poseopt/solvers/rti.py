@@ -67,6 +67,10 @@ RTI_REFINE = 6  # iterative refinement rounds of each Newton step against the un
 REFINED = 1e-10  # ... until its residual is within this of the right-hand side's (each round gains ~1e-2)
 TO_BOUNDARY = 0.995  # fraction-to-the-boundary factor (IPOPT's tau_min)
 RTI_DUAL_TAIL = 8  # the horizon's last intervals, left out of the stationarity check (rti_dual_tol)
+INERTIA_FIRST = 1e-4  # the first primal shift of the inertia correction (IPOPT's first_hessian_perturbation)
+INERTIA_GROWTH = 8.0  # its growth per try (IPOPT's perturb_inc_fact)
+INERTIA_MAX = 1e20  # beyond it the step is IPOPT's (IPOPT's max_hessian_perturbation)
+RTI_DIVERGED = 1.0  # a violation beyond this before the fresh intervals: the Newton steps ran away
 RTI_STATUS = "RTI_Step"  # a step's status (solver_status) when its Newton steps were applied
 
 
@@ -93,6 +97,8 @@ class RealTimeIteration:
         # the last Newton-step plans (consecutive steps, newest last) with their NLPs' p, lbx, ubx (firm_up)
         self._history: list[tuple[Solution, np.ndarray, np.ndarray, np.ndarray]] = []
         self._newton_last = False  # the last solve was an accepted Newton step
+        self.last_delta = 0.0  # the inertia correction's last primal shift (the next one starts at a third of it)
+        self.inertia = False  # whether the Newton steps check the KKT's inertia (on once plain steps diverged)
 
     # ------------------------------------------------------------------ set-up
     @staticmethod
@@ -156,6 +162,10 @@ class RealTimeIteration:
             return self._ipopt(guess, p, lbx, ubx, lam_x, lam_g)
         started = time.perf_counter()
         w, lam, z_l, z_u, iterations, violation = self.newton(guess, p, lbx, ubx, lam_x, lam_g)
+        if not self.inertia and not self.nlp.n_extra and self._diverged(w, violation):  # (C) corrected
+            self.inertia = True
+            w, lam, z_l, z_u, more, violation = self.newton(guess, p, lbx, ubx, lam_x, lam_g)
+            iterations += more
         if np.all(np.isfinite(w)) and self._applicable(violation):
             per = self.nlp.constraints_per_interval
             within = violation.reshape(self.nlp.N, per).max(axis=1) <= RTI_FALLBACK_VIOL
@@ -256,15 +266,17 @@ class RealTimeIteration:
         """The Newton step (None if the KKT matrix could not be factorised): solved with the
         regularised matrix's factors, then refined (up to RTI_REFINE rounds, until the residual is
         REFINED of the right-hand side's) against the matrix without the regularisation, so that
-        it is the exact Newton step.  Without the refinement the regularisation (1e-8 on both
-        diagonals, which QDLDL's pivot-free LDL' needs) left residuals of up to 8 % of the
-        right-hand side on the reference's warm steps, and the iterates converged linearly, at a
-        rate of ~0.1, instead of quadratically."""
-        if not self._factorise(hess, jac, sigma, diag_g, data):
+        it is the exact Newton step (of the inertia-corrected matrix, where :meth:`_factorise`
+        corrected it).  Without the refinement the regularisation (1e-8 on both diagonals, which
+        QDLDL's pivot-free LDL' needs) left residuals of up to 8 % of the right-hand side on the
+        reference's warm steps, and the iterates converged linearly, at a rate of ~0.1, instead of
+        quadratically."""
+        delta = self._factorise(hess, jac, sigma, diag_g, data)
+        if delta is None:
             return None
         step = self._factor.solve(rhs)
         if RTI_REFINE:
-            exact = self.kkt(hess, jac, sigma - PRIMAL_REG, np.where(self.equality, 0.0, diag_g))
+            exact = self.kkt(hess, jac, sigma - PRIMAL_REG + delta, np.where(self.equality, 0.0, diag_g))
             diagonal = exact.diagonal()
 
             def residual(x: np.ndarray) -> np.ndarray:  # (the upper triangle stored: K x = U x + U' x - diag(U) x)
@@ -282,11 +294,11 @@ class RealTimeIteration:
                 step, r = refined, r_refined
         return step if np.all(np.isfinite(step)) else None
 
-    def _factorise(self, hess, jac, sigma, diag_g, data) -> bool:
-        """LDL' of the KKT matrix (QDLDL, no pivoting: the AMD ordering of the pattern is found
-        once).  A zero pivot (QDLDL raises; seen on sMPPO, where the one-sided rows' entries reach
-        1e8 and a 1e-8 regularisation is lost to rounding) is met as IPOPT meets a singular
-        system: both diagonal blocks regularised more, by 1e-6, then 1e-4; False if even that fails."""
+    def _factorise_plain(self, hess, jac, sigma, diag_g, data) -> float | None:
+        """LDL' of the KKT matrix without the inertia check; 0.0 (no shift of the Hessian), or None
+        if it could not be factorised.  A zero pivot (QDLDL raises; seen on sMPPO, where the one-sided rows' entries
+        reach 1e8 and a 1e-8 regularisation is lost to rounding) is met as IPOPT meets a singular
+        system: both diagonal blocks regularised more, by 1e-6, then 1e-4."""
         for extra in (0.0, 1e-6, 1e-4):
             kkt = self.kkt(hess, jac, sigma + extra, diag_g + extra * self.equality, data)
             try:
@@ -294,10 +306,54 @@ class RealTimeIteration:
                     self._factor = qdldl.Solver(kkt, upper=True)
                 else:
                     self._factor.update(kkt, upper=True)
-                return True
+                return 0.0
             except RuntimeError:  # "Input matrix is not quasi-definite" (a zero pivot)
                 self._factor = None
-        return False
+        return None
+
+    def _factorise(self, hess, jac, sigma, diag_g, data) -> float | None:
+        """LDL' of the KKT matrix (QDLDL, no pivoting: the AMD ordering of the pattern is found
+        once); the primal shift delta_w of the inertia correction (0.0: none), or None if it could
+        not be factorised.  Plain (:meth:`_factorise_plain`) until Newton steps diverge
+        (:meth:`solve`), then with IPOPT's inertia correction while it is needed:
+
+        A Newton step is a descent step only where the KKT matrix has n positive and m negative
+        pivots (W + Sigma positive definite on the constraints' nullspace); else (the KR210's
+        dynamics, whose Hessian of the Lagrangian is indefinite away from the last optimum: plain
+        steps from the shifted plan ran to violations of 1e3 and multipliers of 1e20) the Hessian
+        block is shifted by delta_w I, from INERTIA_FIRST up by INERTIA_GROWTH until the inertia
+        is right, as IPOPT does -- where the last factorisation needed a shift, a third of it is
+        tried first (on the KR210 nearly every step needs one: 2.5 factorisations an iteration
+        from 0, 1.5 so).  (The planar reference's steps hardly ever diverge: its results are those
+        of the plain steps, which its C and D were measured and tested with; checking the inertia
+        at every step changed them by 0.02-0.1 % and made D stop short of the end of a path left
+        at full feed.)  C's only: D's feed reward -lambda sd^2 makes its Hessian indefinite along
+        the feed by design, and a shift there damps the very decision D makes (the run stopping
+        short was that); D's diverging steps stay IPOPT's.  Zero pivots as in :meth:`_factorise_plain`."""
+        n_neg = len(diag_g)
+        if not self.inertia:
+            return self._factorise_plain(hess, jac, sigma, diag_g, data)
+        for extra in (0.0, 1e-6, 1e-4):
+            delta = self.last_delta / 3.0
+            while True:
+                kkt = self.kkt(hess, jac, sigma + extra + delta, diag_g + extra * self.equality, data)
+                try:
+                    if self._factor is None:
+                        self._factor = qdldl.Solver(kkt, upper=True)
+                    else:
+                        self._factor.update(kkt, upper=True)
+                except RuntimeError:  # "Input matrix is not quasi-definite" (a zero pivot)
+                    self._factor = None
+                    break
+                if int(np.count_nonzero(self._factor.factors()[1] < 0.0)) == n_neg:
+                    self.last_delta = delta
+                    self.inertia = delta > 0.0  # (no shift needed: plain steps again from the next one)
+                    return delta
+                delta = max(INERTIA_FIRST, self.last_delta / 3.0) if delta == 0.0 else INERTIA_GROWTH * delta
+                if delta > INERTIA_MAX:
+                    self._factor = None
+                    return None
+        return None
 
     def _near(self, violation: np.ndarray) -> bool:
         """Near enough to apply: the first interval (the one the loop applies) within
@@ -308,6 +364,14 @@ class RealTimeIteration:
         tail = violation[: max(per, len(violation) - RTI_FRESH * per)]
         limits = (self.nlp.settings.constr_viol_tol, RTI_HORIZON_VIOL, RTI_TAIL_VIOL)
         return all(part.max() <= limit for part, limit in zip((applied, planned, tail), limits, strict=True))
+
+    def _diverged(self, w: np.ndarray, violation: np.ndarray) -> bool:
+        """Newton steps that ran away from the shifted plan (a violation beyond RTI_DIVERGED before
+        the fresh intervals, or a non-finite iterate): steps along negative curvature, the KKT
+        matrix's inertia wrong (``_factorise``)."""
+        per = self.nlp.constraints_per_interval
+        tail = violation[: max(per, len(violation) - RTI_FRESH * per)]
+        return not np.all(np.isfinite(w)) or not np.all(np.isfinite(tail)) or float(tail.max()) > RTI_DIVERGED
 
     def _applicable(self, violation: np.ndarray) -> bool:
         """Near enough (:meth:`_near`) and, with ``rti_dual_tol``, stationary enough: the last
