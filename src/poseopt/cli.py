@@ -364,6 +364,11 @@ def _validate(args: argparse.Namespace) -> int:
     print(f"{scenario.source}: ok: {describe_path(scenario.path)}")
     spec = scenario.timing_spec
     print(f"  timing: {describe_timing(scenario.timing, spec['law'], spec.get('feed_override', 1.0))}")
+    if scenario.cell is not None:
+        free = "the rotation about it free" if scenario.cell.orientation == "axis" else "the rotation about it held"
+        print(
+            f"  task: the TCP on the path and the tool axis along it, {free} ({scenario.robot.servo_rows} constraints)"
+        )
     print(f"  every path point within reach of the {joints} robot")
     return 0
 

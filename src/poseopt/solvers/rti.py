@@ -70,6 +70,8 @@ RTI_DUAL_TAIL = 8  # the horizon's last intervals, left out of the stationarity 
 INERTIA_FIRST = 1e-4  # the first primal shift of the inertia correction (IPOPT's first_hessian_perturbation)
 INERTIA_GROWTH = 8.0  # its growth per try (IPOPT's perturb_inc_fact)
 INERTIA_MAX = 1e20  # beyond it the step is IPOPT's (IPOPT's max_hessian_perturbation)
+CORRECTED_MAX_ITER = 5  # Newton steps at most of a step whose plain steps diverged (D's rti_max_iter is 2)
+CORRECTED_DUAL_TOL = 1e-4  # the stationarity D's inertia-corrected steps must reach (C's rti_dual_tol)
 RTI_DIVERGED = 1.0  # a violation beyond this before the fresh intervals: the Newton steps ran away
 RTI_STATUS = "RTI_Step"  # a step's status (solver_status) when its Newton steps were applied
 
@@ -162,9 +164,11 @@ class RealTimeIteration:
             return self._ipopt(guess, p, lbx, ubx, lam_x, lam_g)
         started = time.perf_counter()
         w, lam, z_l, z_u, iterations, violation = self.newton(guess, p, lbx, ubx, lam_x, lam_g)
-        if not self.inertia and not self.nlp.n_extra and self._diverged(w, violation):  # (C) corrected
+        if not self.inertia and self._diverged(w, violation):  # the KKT's inertia was wrong: corrected
             self.inertia = True
-            w, lam, z_l, z_u, more, violation = self.newton(guess, p, lbx, ubx, lam_x, lam_g)
+            w, lam, z_l, z_u, more, violation = self.newton(
+                guess, p, lbx, ubx, lam_x, lam_g, max_iter=max(self.max_iter, CORRECTED_MAX_ITER)
+            )
             iterations += more
         if np.all(np.isfinite(w)) and self._applicable(violation):
             per = self.nlp.constraints_per_interval
@@ -376,8 +380,18 @@ class RealTimeIteration:
     def _applicable(self, violation: np.ndarray) -> bool:
         """Near enough (:meth:`_near`) and, with ``rti_dual_tol``, stationary enough: the last
         iterate's Lagrangian gradient (``dual``, set by :meth:`newton`) within it."""
-        dual_tol = self.nlp.settings.rti_dual_tol
+        dual_tol = self._dual_tol()
         return self._near(violation) and (not dual_tol or self.dual <= dual_tol)
+
+    def _dual_tol(self) -> float:
+        """The stationarity a step must reach to be applied: the settings' ``rti_dual_tol``, and for
+        D's inertia-corrected steps at least CORRECTED_DUAL_TOL (a shifted Hessian damps the step:
+        feasible after one or two steps but not yet stationary, such plans were seen to stop D
+        short of the path's end and to spend more than C within the same duration)."""
+        tol = self.nlp.settings.rti_dual_tol
+        if self.inertia and self.nlp.n_extra:
+            return min(tol, CORRECTED_DUAL_TOL) if tol else CORRECTED_DUAL_TOL
+        return tol
 
     def newton(self, guess, p, lbx, ubx, lam_x, lam_g, max_iter: int | None = None, until_near: bool = True):
         """Up to ``max_iter`` (default the settings' ``rti_max_iter``) primal-dual Newton steps at
@@ -406,7 +420,7 @@ class RealTimeIteration:
         iterations = 0
         self.steps: list[float] = []
         self.dual = np.inf
-        dual_tol = self.nlp.settings.rti_dual_tol
+        dual_tol = self._dual_tol()
         head = max(self.nlp.per_interval, n - RTI_DUAL_TAIL * self.nlp.per_interval)
         for iterations in range(1, (max_iter or self.max_iter) + 1):  # noqa: B007 (returned)
             grad_l, g, jac, hess = self._terms(w, p, lam)
