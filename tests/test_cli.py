@@ -254,6 +254,25 @@ def test_compare_refuses_a_bad_jobs_count(jobs, tmp_path, capsys):
     assert not (tmp_path / "out").exists()  # nothing started
 
 
+@pytest.mark.parametrize("methods", ["", "ik,nope", "A"])
+def test_compare_refuses_unknown_methods(methods, tmp_path, capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["compare", "paper", "--out", str(tmp_path / "out"), "--methods", methods])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert "argument --methods: must be methods from ik, energy-ik" in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_compare_runs_the_methods_asked_for(short_scenario, tmp_path, capsys):
+    code = main(["compare", str(short_scenario), "--out", str(tmp_path / "out"), "--methods", "energy-ik,ik"])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert sorted(p.name for p in (tmp_path / "out").iterdir() if p.is_dir()) == ["energy-ik", "ik"]
+    table = [line.split()[0] for line in (tmp_path / "out" / "comparison.txt").read_text().splitlines()[2:]]
+    assert table == ["ik", "energy-ik"] and "mppo" not in out  # in the table's order
+
+
 @pytest.mark.parametrize(
     ("cores", "todo", "jobs"),
     [

@@ -198,6 +198,51 @@ def test_the_kr210_effort_limits_follow_from_their_rule():
         assert written[name] == pytest.approx(value, rel=2e-3), name
 
 
+ARC = """
+base = "kr210"
+[path]
+waypoints = "arc.csv"
+frame = {{ origin = [1.8, 2.2, 1.5], rpy = [1.5707963267948966, 0.0, 0.0] }}
+[timing]
+duration = 2.5
+ramp = 0.5
+[methods.mppo]
+horizon = 10
+h = 0.05
+degree = 3
+derivatives = "interpreted"
+{extra}
+"""
+
+
+def _arc(folder: Path, extra: str = "") -> poseopt.Scenario:
+    """A quarter circle of 0.1 m radius in the test plane, 2.5 s: a task C and D do in seconds."""
+    angles = np.linspace(0.0, np.pi / 2, 21)
+    rows = ["x,y,z"] + [f"{0.1 * np.sin(a):.9f},{0.1 * (1 - np.cos(a)):.9f},0" for a in angles]
+    (folder / "arc.csv").write_text("\n".join(rows) + "\n")
+    (folder / "arc.toml").write_text(ARC.format(extra=extra))
+    return poseopt.load_scenario(folder / "arc.toml")
+
+
+def test_c_holds_the_tcp_and_the_tool_axis_at_its_collocation_points(tmp_path):
+    """C on the KR210: the 5-row servo constraint met at every row (the collocation points), every
+    limit held, at rest at the end, and its steps mostly real-time iterations (their Newton steps
+    need the inertia correction on this robot: without it every warm step fell back on IPOPT).
+    (D's 3-D servo reference r(s) is tested against the numeric one in test_tool_path.py; a D run
+    on the KR210 takes minutes, most of its steps IPOPT's.)"""
+    scenario = _arc(tmp_path)
+    result = poseopt.run(scenario, "mppo")
+    summary, ev = result.summary(), result.evaluation
+    assert summary["status"] == "ok" and summary["at_rest"]
+    assert ev.max_error_m < 1e-7 and np.abs(ev.axis_error).max() < 1e-7  # [m], [rad] at the rows
+    assert ev.limit_violations == {}
+    c = result.robot.servo_jacobian.map(len(result.trajectory.q))(
+        result.trajectory.q.T, scenario.path.reference(result.trajectory.s).T
+    )[0]
+    assert np.abs(np.asarray(c)).max() < 1e-7  # the five rows themselves
+    assert summary["solver_status"].get("RTI_Step", 0) > 0.5 * summary["steps"]
+
+
 def _ur10_urdf() -> Path:
     dist = metadata.distribution("example-robot-data")
     return Path(dist.locate_file("cmeel.prefix/share/example-robot-data/robots/ur_description/urdf/ur10_robot.urdf"))

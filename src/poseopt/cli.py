@@ -66,6 +66,12 @@ def _parser() -> argparse.ArgumentParser:
         "(default: one per CPU core, and at least one per receding-horizon method on 2+ cores; "
         "1: one after the other in this process)",
     )
+    p.add_argument(
+        "--methods",
+        type=_methods,
+        default=None,
+        help=f"the methods to compare, comma-separated (default: all of {', '.join(METHODS)})",
+    )
     p = sub.add_parser("validate", help="check a scenario file and the reachability of its path")
     p.add_argument("scenario", help=scen)
     p = sub.add_parser("sweep", help="run every case of a sweep file as tasks on Dask, write sweep.csv")
@@ -91,6 +97,14 @@ def _jobs(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}")
     return value
+
+
+def _methods(text: str) -> list[str]:
+    names = [m.strip() for m in text.split(",") if m.strip()]
+    unknown = [m for m in names if m not in METHODS]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(f"must be methods from {', '.join(METHODS)}, comma-separated, got {text!r}")
+    return [m for m in METHODS if m in names]  # (in the table's order)
 
 
 def _cores() -> int:
@@ -230,10 +244,12 @@ def _print_offline(method: str, s: dict) -> None:
 def _compare(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     methods = compared(scenario)
-    _warn_path(scenario, methods)
-    if len(methods) < len(METHODS):
+    if len(methods) < len(METHODS) and (args.methods is None or set(METHODS) - set(methods) & set(args.methods)):
         skipped = ", ".join(m for m in METHODS if m not in methods)
         print(f"{skipped}: not run: {scenario.name} has no additional joints (it would be mppo itself)")
+    if args.methods is not None:
+        methods = [m for m in methods if m in args.methods]
+    _warn_path(scenario, methods)
     reused = {}
     for method in methods:
         folder = args.out / method

@@ -144,10 +144,11 @@ def fig6_paths(result: Result, zoom: float = 0.12, marker_every: float | None = 
     ref = in_plane(path, result.evaluation.p_ref)
     corner = in_plane(path, _sharpest_corner(result)[None, :])[0]
     x_label, y_label = plane_labels(path)
+    tcp_label = "TCP (hexapod)" if result.scenario.additional_joints else "TCP"
     for ax in (ax_all, ax_zoom):
         ax.plot(ref[:, 0], ref[:, 1], color="0.6", lw=2.5, label="reference path")
         ax.plot(flange[:, 0], flange[:, 1], color="tab:orange", lw=1.0, label="flange (arm)")
-        ax.plot(tcp[:, 0], tcp[:, 1], color="tab:blue", lw=0.8, ls="--", label="TCP (hexapod)")
+        ax.plot(tcp[:, 0], tcp[:, 1], color="tab:blue", lw=0.8, ls="--", label=tcp_label)
         if marker_every:
             t_marks = np.arange(0.0, result.trajectory.t[-1], marker_every)
             marks = in_plane(path, result.robot.tcp(result.trajectory.sample(t_marks)[0]))

@@ -61,9 +61,10 @@ def fig3_poses_3d(results: Sequence[Result], instants: int = 7) -> Figure:
             stroke = robot.points(ends)[:, names.index(first.name), :]
             ax.plot(*stroke.T, color="0.3", lw=4, solid_capstyle="butt", label=first.name)
         everything = np.vstack([pts.reshape(-1, 3), ref])
-        centre, half = everything.mean(axis=0), 0.55 * np.ptp(everything, axis=0).max()
+        low, high = everything.min(axis=0), everything.max(axis=0)
+        centre, half = 0.5 * (low + high), 0.55 * float(np.max(high - low))
         ax.set(xlim=(centre[0] - half, centre[0] + half), ylim=(centre[1] - half, centre[1] + half))
-        ax.set(zlim=(max(0.0, centre[2] - half), max(0.0, centre[2] - half) + 2 * half))
+        ax.set(zlim=(low[2] - 0.05 * half, low[2] + 1.95 * half))  # (from the lowest point: the base)
         ax.set_box_aspect((1, 1, 1))
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")

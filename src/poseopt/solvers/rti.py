@@ -30,6 +30,10 @@ A step is near enough to be applied when (:meth:`RealTimeIteration._applicable`)
   on all but the last RTI_DUAL_TAIL intervals (a residual left there moves the robot, step after
   step, along directions that holding still costs nothing along: C's rail / hexapod-x).
 
+Newton steps that diverge (a violation beyond RTI_DIVERGED: the KKT matrix's inertia is wrong,
+as on the KR210 from its first warm step) are taken again, and from then on, with IPOPT's inertia
+correction (:meth:`RealTimeIteration._factorise`) while the inertia needs it.
+
 A step not near enough is solved by IPOPT from the same warm start (``fallbacks``); cold starts
 (the first step, retries) and steps with variables fixed by their bounds (the end phase: rest
 at the interval boundaries, where the NLP changes by more than the shift from step to step) are
@@ -70,8 +74,8 @@ RTI_DUAL_TAIL = 8  # the horizon's last intervals, left out of the stationarity 
 INERTIA_FIRST = 1e-4  # the first primal shift of the inertia correction (IPOPT's first_hessian_perturbation)
 INERTIA_GROWTH = 8.0  # its growth per try (IPOPT's perturb_inc_fact)
 INERTIA_MAX = 1e20  # beyond it the step is IPOPT's (IPOPT's max_hessian_perturbation)
-CORRECTED_MAX_ITER = 5  # Newton steps at most of a step whose plain steps diverged (D's rti_max_iter is 2)
-CORRECTED_DUAL_TOL = 1e-4  # the stationarity D's inertia-corrected steps must reach (C's rti_dual_tol)
+CORRECTED_MAX_ITER = 5  # Newton steps a step at most with the inertia correction (D's rti_max_iter is 2)
+CORRECTED_DUAL_TOL = 1e-2  # the stationarity D's inertia-corrected steps must reach
 RTI_DIVERGED = 1.0  # a violation beyond this before the fresh intervals: the Newton steps ran away
 RTI_STATUS = "RTI_Step"  # a step's status (solver_status) when its Newton steps were applied
 
@@ -166,9 +170,7 @@ class RealTimeIteration:
         w, lam, z_l, z_u, iterations, violation = self.newton(guess, p, lbx, ubx, lam_x, lam_g)
         if not self.inertia and self._diverged(w, violation):  # the KKT's inertia was wrong: corrected
             self.inertia = True
-            w, lam, z_l, z_u, more, violation = self.newton(
-                guess, p, lbx, ubx, lam_x, lam_g, max_iter=max(self.max_iter, CORRECTED_MAX_ITER)
-            )
+            w, lam, z_l, z_u, more, violation = self.newton(guess, p, lbx, ubx, lam_x, lam_g)
             iterations += more
         if np.all(np.isfinite(w)) and self._applicable(violation):
             per = self.nlp.constraints_per_interval
@@ -331,9 +333,10 @@ class RealTimeIteration:
         from 0, 1.5 so).  (The planar reference's steps hardly ever diverge: its results are those
         of the plain steps, which its C and D were measured and tested with; checking the inertia
         at every step changed them by 0.02-0.1 % and made D stop short of the end of a path left
-        at full feed.)  C's only: D's feed reward -lambda sd^2 makes its Hessian indefinite along
-        the feed by design, and a shift there damps the very decision D makes (the run stopping
-        short was that); D's diverging steps stay IPOPT's.  Zero pivots as in :meth:`_factorise_plain`."""
+        at full feed.)  D's feed reward -lambda sd^2 makes its Hessian indefinite along the feed by
+        design and a shift damps that very decision, so D's corrected steps are applied only once
+        stationary to CORRECTED_DUAL_TOL (:meth:`_dual_tol`).  Zero pivots as in
+        :meth:`_factorise_plain`."""
         n_neg = len(diag_g)
         if not self.inertia:
             return self._factorise_plain(hess, jac, sigma, diag_g, data)
@@ -385,9 +388,10 @@ class RealTimeIteration:
 
     def _dual_tol(self) -> float:
         """The stationarity a step must reach to be applied: the settings' ``rti_dual_tol``, and for
-        D's inertia-corrected steps at least CORRECTED_DUAL_TOL (a shifted Hessian damps the step:
+        D's inertia-corrected steps at most CORRECTED_DUAL_TOL (a shifted Hessian damps the step:
         feasible after one or two steps but not yet stationary, such plans were seen to stop D
-        short of the path's end and to spend more than C within the same duration)."""
+        short of the path's end and to spend more than C within the same duration; at 1e-4 instead
+        43 of the KR210's first 100 steps fell back on IPOPT, at 1e-2 9, with 0.05 % less energy)."""
         tol = self.nlp.settings.rti_dual_tol
         if self.inertia and self.nlp.n_extra:
             return min(tol, CORRECTED_DUAL_TOL) if tol else CORRECTED_DUAL_TOL
@@ -422,7 +426,8 @@ class RealTimeIteration:
         self.dual = np.inf
         dual_tol = self._dual_tol()
         head = max(self.nlp.per_interval, n - RTI_DUAL_TAIL * self.nlp.per_interval)
-        for iterations in range(1, (max_iter or self.max_iter) + 1):  # noqa: B007 (returned)
+        default = max(self.max_iter, CORRECTED_MAX_ITER) if self.inertia else self.max_iter
+        for iterations in range(1, (max_iter or default) + 1):  # noqa: B007 (returned)
             grad_l, g, jac, hess = self._terms(w, p, lam)
             # the one-sided rows' slacks and their multipliers (sMPPO), from g at this iterate
             slack = np.where(low, np.maximum(g, lbg + 1e-9), g)
