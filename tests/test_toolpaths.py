@@ -255,6 +255,10 @@ def test_the_feed_override_scales_every_cutting_feed_and_keeps_the_closed_form(t
     t = np.linspace(0.0, timing.duration, 40001)
     s, sd, _ = timing.evaluate(t)
     assert sd.max() == pytest.approx(0.1 * override, rel=1e-9) and np.all(sd[s < 0.01 - 1e-9] <= 0.05 + 1e-12)
+    # D done by the cycle time: bound by the program's F, at 100 % below it (the override is what D decides)
+    (tmp_path / "d.toml").write_text('base = "s.toml"\n[methods.smppo]\nfinish = "duration"\n')
+    bound = program_feed(poseopt.load_scenario(tmp_path / "d.toml"))
+    assert bound.at(np.array([0.2]))[0] == pytest.approx(0.1 * max(override, 1.0), rel=1e-15)
 
 
 def test_the_reference_is_blended_by_the_rule_and_unblended_at_zero(paper, tmp_path):

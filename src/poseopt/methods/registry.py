@@ -105,12 +105,18 @@ def compared(scenario: Scenario) -> list[str]:
 
 def program_feed(scenario) -> ProgramFeed | None:
     """The program's F(s) that bounds D's feed, where the path programs feeds (G0 at the timing
-    law's ``rapid_feed``, or its default under another law)."""
+    law's ``rapid_feed``, or its default under another law), at the feed override; with
+    ``finish = "duration"`` at 100 % where the override is below it: the programmed F is the
+    process's limit, and the override the operator's way of trading cycle time for it, which D
+    done by that cycle time decides itself (C follows the overridden law; D may go up to F)."""
     layout = scenario.path.layout
     if layout is None:
         return None
     rapid = scenario.timing_spec.get("rapid_feed", FeedOptions.rapid_feed)
-    return ProgramFeed.of(layout, rapid, scenario.timing_spec.get("feed_override", FeedOptions.feed_override))
+    override = scenario.timing_spec.get("feed_override", FeedOptions.feed_override)
+    if scenario.smppo.finish == "duration":
+        override = max(override, 1.0)
+    return ProgramFeed.of(layout, rapid, override)
 
 
 __all__ = ["METHODS", "MethodSpec", "compared"]
