@@ -1,6 +1,6 @@
 """Receding-horizon step time of MPPO (C) and sMPPO (D) with different solver configurations.
 
-usage: python benchmarks/solver_configs.py [--steps K] [--method mppo|smppo|both] [config ...]
+usage: python benchmarks/solver_configs.py [--steps K] [--method mppo|smppo|both] [--scenario S] [config ...]
        python benchmarks/solver_configs.py --overhead [--method ...]
 
 Runs the first K steps (default 120, i.e. 3 s of the reference task: the start, its ramp and the
@@ -138,9 +138,9 @@ def recording(solver: IpoptSolver) -> list:
     return solves
 
 
-def measure(method: str, steps: int, options: dict) -> dict:
+def measure(method: str, steps: int, options: dict, scenario: str = "paper") -> dict:
     own = options.get("own_derivatives", True)
-    nlp, task, x0, options = setup(method, {k: v for k, v in options.items() if k != "own_derivatives"})
+    nlp, task, x0, options = setup(method, {k: v for k, v in options.items() if k != "own_derivatives"}, scenario)
     robot = nlp.robot
     task.max_steps = steps
     solver = IpoptSolver(nlp, options, own_derivatives=own)
@@ -239,6 +239,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=120)
     parser.add_argument("--method", choices=("mppo", "smppo", "both"), default="both")
     parser.add_argument("--overhead", action="store_true", help="split a warm step into fixed and per-iteration cost")
+    parser.add_argument("--scenario", default="paper", help="a built-in scenario or a TOML file (default: paper)")
     parser.add_argument("configs", nargs="*", default=list(CONFIGS))
     args = parser.parse_args()
     methods = ("mppo", "smppo") if args.method == "both" else (args.method,)
@@ -247,10 +248,10 @@ def main() -> None:
             overhead(method, args.steps)
         return
     for method in methods:
-        print(f"{method}: first {args.steps} steps of the reference scenario (N_h = 65, n_c = 4)")
+        print(f"{method}: first {args.steps} steps of the scenario {args.scenario}")
         base = None
         for name in args.configs:
-            r = measure(method, args.steps, CONFIGS[name])
+            r = measure(method, args.steps, CONFIGS[name], args.scenario)
             base = base or r
             extra = f"  IPOPT fallbacks {r['fallbacks']}" if r["rti"] else ""
             extra += f"  s_end {r['s_end']:.4f} m" if r["s_end"] is not None else ""
