@@ -79,8 +79,12 @@ def test_the_servo_reference_is_the_tcp_and_two_unit_vectors_normal_to_the_axis_
         ("x,y,z,i,j,k\n0,0,0,0,0,-1\n0.1,0,0,0,0,1\n", "the tool axis turns by 180.0 deg"),
         ("x,y,z\n0,0,0\n0,0,0\n", "repeats the one before it"),
         ("x,y,z\n0,0,nan\n1,0,0\n", "finite"),
+        (
+            "x,y,z,i,j,k\n0,0,0,1,0,0\n0.1,0,0,0.7,0.7,0\n0.2,0,0,0,1,0\n0.3,0,0,0,0.7,0.7\n0.4,0,0,0,0,1\n",
+            "the tool axes point along every world axis",
+        ),
     ],
-    ids=["planar header", "short row", "zero axis", "axis flips", "repeated point", "nan"],
+    ids=["planar header", "short row", "zero axis", "axis flips", "repeated point", "nan", "every direction"],
 )
 def test_a_bad_3d_waypoint_file_is_one_line(tmp_path, text, words):
     (tmp_path / "p.csv").write_text(text)

@@ -37,9 +37,9 @@ def read_cell(robot: Table) -> CellSpec:
         robot.fail("urdf", "set robot.cell (a built-in cell) or robot.urdf (your arm), not both")
     gravity = robot.number("gravity", 9.81, ge=0.0, unit="m/s^2")
     stage = Stage() if robot.boolean("stage", False) else None
-    name = ""
+    cell_name = ""
     if robot.has("cell"):
-        name = robot.string("cell", choices=CELLS)
+        cell_name = robot.string("cell", choices=CELLS)
         preset = kr210_cell({}, stage=stage is not None)
         urdf, source, flange = preset.arm_urdf, preset.source, preset.flange_link
         track_default, tool_default = preset.track, preset.tool
@@ -69,7 +69,7 @@ def read_cell(robot: Table) -> CellSpec:
     cell = Cell(
         urdf, flange, efforts, tool, track, stage, mount, mount_rpy, flange_rpy, source=source, overrides=overrides
     )
-    return CellSpec(cell, gravity, name)
+    return CellSpec(cell, gravity, cell_name)
 
 
 def _efforts(table: Table, joints: list[str], given: dict[str, float]) -> dict[str, float]:

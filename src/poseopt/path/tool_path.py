@@ -25,6 +25,7 @@ from poseopt.path.spline import ReferencePath
 from poseopt.path.waypoints import read_table
 
 MAX_TURN = math.radians(90.0)  # largest change of the tool axis between neighbouring waypoints
+MAX_ALONG_HELPER = math.cos(math.radians(8.0))  # the tool axis's largest cosine with the path's helper axis
 
 
 @dataclass(frozen=True)
@@ -192,7 +193,17 @@ def read_tool_path(path: Path, frame: Frame = Frame()) -> ToolPath:
             f"(at most {math.degrees(MAX_TURN):g} deg)",
         )
     position = ReferencePath.from_waypoints(frame.points(rows[:, :3]), source=str(path))
-    return ToolPath(position, axes, frame)
+    tool_path = ToolPath(position, axes, frame)
+    along = np.abs(axes @ tool_path.helper)
+    if along.max() > MAX_ALONG_HELPER:  # (b1 = the helper made normal to a would vanish there)
+        i = int(np.argmax(along))
+        raise ScenarioError(
+            str(path),
+            f"waypoint {i + 1}",
+            "the tool axes point along every world axis somewhere (within 8 deg of x, y and z): "
+            "one path's axes must keep away from one world axis",
+        )
+    return tool_path
 
 
 __all__ = ["Frame", "ToolPath", "read_tool_path"]
