@@ -114,6 +114,7 @@ def view_3d_html(results: Sequence[Result], frames: int = FRAMES) -> str:
         ],
         sliders=[
             {
+                "active": 0,
                 "x": 0.15,
                 "len": 0.85,
                 "y": 0.02,
