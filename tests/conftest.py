@@ -49,6 +49,15 @@ def write_short_scenario(folder: Path) -> Path:
     return folder / "short.toml"
 
 
+def short_kr210(dt: float) -> str:
+    """The kr210 scenario on its ISO path shrunk to a 0.3 m cube, 12 s, A and B sampled every
+    ``dt`` [s]: a 3-D task the IK methods do in seconds."""
+    return (
+        'base = "kr210"\n[path]\ncube_edge = 0.3\n[timing]\nduration = 12.0\n'
+        f"[methods.ik]\ndt = {dt}\n[methods.energy-ik]\ndt = {dt}\n"
+    )
+
+
 @pytest.fixture
 def short_scenario(tmp_path: Path) -> Path:
     return write_short_scenario(tmp_path)

@@ -20,23 +20,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import short_kr210
 
 import poseopt
 from poseopt.report.files import write_result
 
 pin = pytest.importorskip("pinocchio")
 
-SHORT = """
-base = "kr210"
-[path]
-cube_edge = 0.3
-[timing]
-duration = 12.0
-[methods.ik]
-dt = 0.004
-[methods.energy-ik]
-dt = 0.004
-"""
+SHORT = short_kr210(dt=0.004)
 
 
 @pytest.fixture(scope="module")

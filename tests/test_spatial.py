@@ -202,12 +202,12 @@ def test_a_pose_is_found_for_a_tcp_and_tool_axis_and_the_rotation_about_the_axis
     the axis of a known pose to 1e-10; the task Jacobian has rank 5, so n - 5 directions are
     free (2 on the track-mounted KR210: the track and the rotation about the tool axis; 5 with
     the stage) -- and moving along them keeps the TCP and the axis."""
-    from poseopt.model.tool_axis import solve_pose, tool_reference, tool_task
+    from poseopt.model.tool_axis import solve_pose, tool_reference
 
     urdf = compose_urdf(kr210_cell(stage=stage))
     robot, model = spatial_robot(urdf, G), pin.buildModelFromXML(urdf)
     rng = np.random.default_rng(5)
-    task = tool_task(robot)
+    task = robot.servo_jacobian  # (q, r) -> (c, dc/dq)
     for _ in range(5):
         target = np.array([1.0, 0.2, -0.6, 0.0, 1.0, 0.5, 0.0, 0.0, 0.0, 0.0][: robot.n]) + rng.uniform(
             -0.3, 0.3, robot.n

@@ -12,20 +12,13 @@ import subprocess
 
 import numpy as np
 import pytest
+from conftest import short_kr210
 
 import poseopt
 from poseopt.report.html import write_html_report
 from poseopt.report.view_3d import VIEW_ID
 
-SHORT = """
-base = "kr210"
-[path]
-cube_edge = 0.3
-[timing]
-duration = 12.0
-[methods.ik]
-dt = 0.01
-"""
+SHORT = short_kr210(dt=0.01)
 
 
 @pytest.fixture(scope="module")

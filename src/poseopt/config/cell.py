@@ -59,9 +59,9 @@ def read_cell(robot: Table) -> CellSpec:
         mount = robot.vector("mount", (0.0, 0.0, 0.0), n=3)
         mount_rpy = robot.vector("mount_rpy", (0.0, 0.0, 0.0), n=3, unit="rad")
         flange_rpy = robot.vector("flange_rpy", (0.0, 0.0, 0.0), n=3, unit="rad")
-    given = {name: lim.max_effort for name, _, lim in moving_joints(urdf) if lim.max_effort > 0.0}
-    arm_joints = [name for name, _, _ in moving_joints(urdf)]
-    efforts = _efforts(robot.table("efforts", required=False), arm_joints, given)
+    joints = moving_joints(urdf)
+    given = {name: lim.max_effort for name, _, lim in joints if lim.max_effort > 0.0}
+    efforts = _efforts(robot.table("efforts", required=False), [name for name, _, _ in joints], given)
     track = _track(robot.table("track", required=False), track_default)
     tool = _tool(robot.table("tool", required=tool_default is None), tool_default)
     overrides = _links(robot.table("links", required=False), urdf)
@@ -114,6 +114,8 @@ def _tool(table: Table, default: Tool | None) -> Tool:
 
 
 def _links(table: Table, urdf: str) -> dict[str, Body]:
+    if not table.data:
+        return {}
     names = {link.get("name") for link in ET.fromstring(urdf).findall("link")}
     out = {}
     for name in table.data:

@@ -57,20 +57,13 @@ def tool_reference(position: np.ndarray, axis: np.ndarray) -> np.ndarray:
     return np.concatenate([np.asarray(position, float), b1, b2])
 
 
-def tool_task(robot: Robot) -> ca.Function:
-    """(q, r) -> (c, dc/dq): the robot's servo residual and its Jacobian (5 x n for the tool task)."""
-    q, r = ca.SX.sym("q", robot.n), ca.SX.sym("r", robot.reference_dim)
-    c = robot.servo_function(q, r)
-    return ca.Function("tool_task", [q, r], [c, ca.jacobian(c, q)], ["q", "r"], ["c", "J"])
-
-
 def solve_pose(
     robot: Robot, position: np.ndarray, axis: np.ndarray, q0: np.ndarray, tol: float = 1e-10, max_iter: int = 50
 ) -> tuple[np.ndarray, float]:
     """A pose with the TCP at ``position`` and the tool axis along ``axis``, from ``q0`` by
     Gauss-Newton steps q += J^+ (-c) (the minimum-norm step, eq. 4.4 with the 5-row task):
     (q, |c|).  Joint limits are not enforced here."""
-    task = tool_task(robot)
+    task = robot.servo_jacobian
     r = tool_reference(position, axis)
     q = np.asarray(q0, float).copy()
     for _ in range(max_iter):
@@ -83,4 +76,4 @@ def solve_pose(
     return q, float(np.linalg.norm(c))
 
 
-__all__ = ["TASK_ROWS", "axis_basis", "solve_pose", "tool_reference", "tool_servo", "tool_task"]
+__all__ = ["TASK_ROWS", "axis_basis", "solve_pose", "tool_reference", "tool_servo"]

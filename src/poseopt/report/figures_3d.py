@@ -36,6 +36,13 @@ def plane_labels(path) -> tuple[str, str]:
     return "workpiece x [m]", "workpiece y [m]"
 
 
+def bounding_cube(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """(lowest corner, centre, half edge) of the cube that holds ``points`` (N, 3) with a margin
+    (equal axes: a 3-D view that does not distort the robot)."""
+    low, high = points.min(axis=0), points.max(axis=0)
+    return low, 0.5 * (low + high), 0.55 * float(np.max(high - low))
+
+
 def fig3_poses_3d(results: Sequence[Result], instants: int = 7) -> Figure:
     """The robot as a stick figure (base, each joint, flange, TCP) at ``instants`` equally spaced
     times, with the reference path, the TCP's and the flange's paths, one 3-D panel per method."""
@@ -61,8 +68,7 @@ def fig3_poses_3d(results: Sequence[Result], instants: int = 7) -> Figure:
             stroke = robot.points(ends)[:, names.index(first.name), :]
             ax.plot(*stroke.T, color="0.3", lw=4, solid_capstyle="butt", label=first.name)
         everything = np.vstack([pts.reshape(-1, 3), ref])
-        low, high = everything.min(axis=0), everything.max(axis=0)
-        centre, half = 0.5 * (low + high), 0.55 * float(np.max(high - low))
+        low, centre, half = bounding_cube(everything)
         ax.set(xlim=(centre[0] - half, centre[0] + half), ylim=(centre[1] - half, centre[1] + half))
         ax.set(zlim=(low[2] - 0.05 * half, low[2] + 1.95 * half))  # (from the lowest point: the base)
         ax.set_box_aspect((1, 1, 1))
@@ -77,4 +83,4 @@ def fig3_poses_3d(results: Sequence[Result], instants: int = 7) -> Figure:
     return fig
 
 
-__all__ = ["fig3_poses_3d", "in_plane", "plane_labels"]
+__all__ = ["bounding_cube", "fig3_poses_3d", "in_plane", "plane_labels"]

@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from poseopt.report.figures_3d import bounding_cube
+
 if TYPE_CHECKING:
     from poseopt.api import Result
 
@@ -79,8 +81,7 @@ def view_3d_html(results: Sequence[Result], frames: int = FRAMES) -> str:
 
     moving = list(range(len(static), len(static) + len(results)))
     every = np.vstack([ref] + [p.reshape(-1, 3) for p in poses])
-    low, high = every.min(axis=0), every.max(axis=0)
-    centre, half = 0.5 * (low + high), 0.55 * float(np.max(high - low))
+    _, centre, half = bounding_cube(every)
     ranges = {a: [centre[i] - half, centre[i] + half] for i, a in enumerate("xyz")}
     fig = go.Figure(
         data=static + robots(0),

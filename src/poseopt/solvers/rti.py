@@ -300,28 +300,11 @@ class RealTimeIteration:
                 step, r = refined, r_refined
         return step if np.all(np.isfinite(step)) else None
 
-    def _factorise_plain(self, hess, jac, sigma, diag_g, data) -> float | None:
-        """LDL' of the KKT matrix without the inertia check; 0.0 (no shift of the Hessian), or None
-        if it could not be factorised.  A zero pivot (QDLDL raises; seen on sMPPO, where the one-sided rows' entries
-        reach 1e8 and a 1e-8 regularisation is lost to rounding) is met as IPOPT meets a singular
-        system: both diagonal blocks regularised more, by 1e-6, then 1e-4."""
-        for extra in (0.0, 1e-6, 1e-4):
-            kkt = self.kkt(hess, jac, sigma + extra, diag_g + extra * self.equality, data)
-            try:
-                if self._factor is None:
-                    self._factor = qdldl.Solver(kkt, upper=True)
-                else:
-                    self._factor.update(kkt, upper=True)
-                return 0.0
-            except RuntimeError:  # "Input matrix is not quasi-definite" (a zero pivot)
-                self._factor = None
-        return None
-
     def _factorise(self, hess, jac, sigma, diag_g, data) -> float | None:
         """LDL' of the KKT matrix (QDLDL, no pivoting: the AMD ordering of the pattern is found
         once); the primal shift delta_w of the inertia correction (0.0: none), or None if it could
-        not be factorised.  Plain (:meth:`_factorise_plain`) until Newton steps diverge
-        (:meth:`solve`), then with IPOPT's inertia correction while it is needed:
+        not be factorised.  Plain until Newton steps diverge (:meth:`solve`), then with IPOPT's
+        inertia correction while it is needed (``inertia``):
 
         A Newton step is a descent step only where the KKT matrix has n positive and m negative
         pivots (W + Sigma positive definite on the constraints' nullspace); else (the KR210's
@@ -335,13 +318,13 @@ class RealTimeIteration:
         at every step changed them by 0.02-0.1 % and made D stop short of the end of a path left
         at full feed.)  D's feed reward -lambda sd^2 makes its Hessian indefinite along the feed by
         design and a shift damps that very decision, so D's corrected steps are applied only once
-        stationary to CORRECTED_DUAL_TOL (:meth:`_dual_tol`).  Zero pivots as in
-        :meth:`_factorise_plain`."""
-        n_neg = len(diag_g)
-        if not self.inertia:
-            return self._factorise_plain(hess, jac, sigma, diag_g, data)
+        stationary to CORRECTED_DUAL_TOL (:meth:`_dual_tol`).
+
+        A zero pivot (QDLDL raises; seen on sMPPO, where the one-sided rows' entries reach 1e8 and
+        a 1e-8 regularisation is lost to rounding) is met as IPOPT meets a singular system: both
+        diagonal blocks regularised more, by 1e-6, then 1e-4."""
         for extra in (0.0, 1e-6, 1e-4):
-            delta = self.last_delta / 3.0
+            delta = self.last_delta / 3.0 if self.inertia else 0.0
             while True:
                 kkt = self.kkt(hess, jac, sigma + extra + delta, diag_g + extra * self.equality, data)
                 try:
@@ -352,7 +335,9 @@ class RealTimeIteration:
                 except RuntimeError:  # "Input matrix is not quasi-definite" (a zero pivot)
                     self._factor = None
                     break
-                if int(np.count_nonzero(self._factor.factors()[1] < 0.0)) == n_neg:
+                if not self.inertia:
+                    return 0.0
+                if int(np.count_nonzero(self._factor.factors()[1] < 0.0)) == len(diag_g):
                     self.last_delta = delta
                     self.inertia = delta > 0.0  # (no shift needed: plain steps again from the next one)
                     return delta
