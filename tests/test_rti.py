@@ -21,9 +21,11 @@ from poseopt.mpc.scaled_timing import ScaledTiming
 from poseopt.ocp.transcription import build_horizon_nlp
 from poseopt.solvers.base import SolveStatus
 from poseopt.solvers.ipopt import IpoptSolver
-from poseopt.solvers.rti import DUAL_REG, PRIMAL_REG, RTI_DUAL_TAIL, RTI_MU, RTI_STATUS, RealTimeIteration
+from poseopt.solvers.kkt import DUAL_REG, PRIMAL_REG
+from poseopt.solvers.rti import RTI_DUAL_TAIL, RTI_MU, RTI_STATUS, RealTimeIteration
 
 rti_module = importlib.import_module("poseopt.solvers.rti")
+kkt_module = importlib.import_module("poseopt.solvers.kkt")
 
 SETTINGS = {"horizon": 16, "h": 0.025, "degree": 3}
 
@@ -90,7 +92,7 @@ def test_the_kkt_matrix_in_its_fixed_pattern_is_the_newton_matrix(fixed_timing, 
     w, p, lam = rng.uniform(-0.5, 0.5, n), rng.uniform(-0.5, 0.5, nlp.p.numel()), rng.uniform(-1, 1, m)
     sigma, diag_g = rng.uniform(0.1, 1.0, n), rng.uniform(1e-3, 1e-2, m)
     _, _, jac, hess = rti._terms(w, p, lam)
-    upper = rti.kkt(hess, jac, sigma, diag_g).toarray()
+    upper = rti.kkt.matrix(hess, jac, sigma, diag_g).toarray()
     lam_s = ca.SX.sym("lam", m)
     plain = ca.Function(
         "plain", [nlp.x, nlp.p, lam_s], [ca.hessian(nlp.f + ca.dot(lam_s, nlp.g), nlp.x)[0], ca.jacobian(nlp.g, nlp.x)]
@@ -136,7 +138,7 @@ def test_a_refined_newton_step_solves_the_unregularised_kkt_system(fixed_timing,
     which QDLDL's pivot-free LDL' needs) and refined against the matrix without it: refined, it
     is the exact Newton step (residual ~1e-12 of the right-hand side); unrefined it is not
     (which made the iterates converge linearly, at a rate of ~0.1, docs/performance.md)."""
-    monkeypatch.setattr(rti_module, "RTI_REFINE", refine)
+    monkeypatch.setattr(kkt_module, "RTI_REFINE", refine)
     nlp, task, x0 = fixed_timing
     p, lbx, ubx, plan, lam_x, lam_g = _warm_step(nlp, task, x0)
     rti = RealTimeIteration(nlp)
@@ -144,8 +146,8 @@ def test_a_refined_newton_step_solves_the_unregularised_kkt_system(fixed_timing,
     _, _, jac, hess = rti._terms(plan, p, lam_g)
     sigma = rng.uniform(1e-6, 1e-2, n)
     rhs = rng.uniform(-1.0, 1.0, n + m)
-    step = rti._step(hess, jac, sigma + PRIMAL_REG, np.full(m, DUAL_REG), None, rhs)
-    upper = rti.kkt(hess, jac, sigma, np.zeros(m))
+    step = rti.kkt.step(hess, jac, sigma + PRIMAL_REG, np.full(m, DUAL_REG), rhs)
+    upper = rti.kkt.matrix(hess, jac, sigma, np.zeros(m))
     exact = upper + sp.triu(upper, k=1).T  # (the symmetric matrix from its stored upper triangle)
     residual = np.abs(exact @ step - rhs).max() / np.abs(rhs).max()
     if refine:

@@ -82,6 +82,41 @@ def test_a_finished_case_is_reused(swept):
     assert [p.stat().st_mtime_ns for p in summaries] == before
 
 
+def test_the_local_workers_keep_glibcs_own_trim_threshold_and_no_profiler():
+    """The LocalCluster's worker processes: without Dask's MALLOC_TRIM_THRESHOLD_ of 64 KiB (every
+    large array then mapped and unmapped afresh: 3x the system time in page faults), without the
+    statistical profiler, one thread each with the BLAS limited to it."""
+    from poseopt.sweep.run import _client
+
+    client, cluster = _client(None, 1)
+    try:
+        seen = client.run(
+            lambda: (
+                os.environ.get("MALLOC_TRIM_THRESHOLD_"),
+                os.environ.get("OMP_NUM_THREADS"),
+                __import__("dask").config.get("distributed.worker.profile.enabled"),
+            )
+        )
+    finally:
+        client.close()
+        cluster.close()
+    assert list(seen.values()) == [(None, "1", False)]
+
+
+def test_the_longest_receding_horizon_cases_are_handed_out_first(tmp_path):
+    """Dask runs the highest priority first: a case's is its timing law's duration, a hundredth of
+    it for the methods that are not receding-horizon runs."""
+    from poseopt.sweep.run import expected_cost
+
+    for duration in (3.0, 5.0):
+        (tmp_path / f"{duration}.toml").write_text(f'base = "paper"\n[timing]\nduration = {duration}\nramp = 0.5\n')
+    costs = {(m, d): expected_cost(tmp_path / f"{d}.toml", m) for m in ("mppo", "ik") for d in (3.0, 5.0)}
+    assert costs[("mppo", 5.0)] > costs[("mppo", 3.0)] > costs[("ik", 5.0)] > costs[("ik", 3.0)] > 0.0
+    assert costs[("mppo", 5.0)] == pytest.approx(5.0) and costs[("ik", 5.0)] == pytest.approx(0.05)
+    (tmp_path / "bad.toml").write_text("base = 1\n")
+    assert expected_cost(tmp_path / "bad.toml", "mppo") == 0.0  # (it fails in its task, with its reason)
+
+
 def test_a_failing_case_is_a_row_with_its_status_not_an_aborted_sweep(tmp_path):
     from conftest import write_short_scenario
 

@@ -350,3 +350,46 @@ def test_d_starts_from_the_programs_feed_law(program_scenario):
     assert np.allclose(guess[:, :, 2 * nlp.n], s_law, atol=1e-9) and np.allclose(
         guess[:, :, 2 * nlp.n + 1], sd_law, atol=1e-9
     )
+
+
+def test_the_feed_law_stays_inside_ds_bounds_when_d_is_done_by_its_duration(tmp_path):
+    """finish = "duration" at the feed law's own duration under the program's F (override 100 %):
+    at every step, along the law (the plan and the state on it), the law's s at the intervals'
+    ends is at or above D's lower bound (it must keep up with the law) and the law's feed at every
+    collocation point at or below D's upper bound -- the law, C's motion, is a feasible timing of
+    D's problem also where F rises and falls (the program's look-ahead bound alone is below the
+    law's feed up to two intervals after a rise)."""
+    from poseopt.feasibility import start_pose
+    from poseopt.ik.common import IKTerms
+    from poseopt.methods.registry import program_feed
+    from poseopt.mpc.scaled_timing import ScaledTiming
+    from poseopt.ocp.transcription import build_horizon_nlp
+
+    (tmp_path / "p.nc").write_text("G21 G90 G0 X0 Y0\nG1 X60 F3000\nG1 X150 F6000\nG1 X200 F1800\n")
+    (tmp_path / "s.toml").write_text(
+        'base = "paper"\n[path]\ngcode = "p.nc"\norigin = [1.5, 0.8]\n[methods.smppo]\nfinish = "duration"\n'
+    )
+    sc = poseopt.load_scenario(tmp_path / "s.toml")
+    settings = dataclasses.replace(sc.smppo, horizon=8, h=0.05, degree=3)
+    nlp = build_horizon_nlp(sc.robot, sc.drives, settings, sc.path)
+    law, feed = sc.timing, program_feed(sc)
+    task = ScaledTiming(nlp, sc.path, settings, program_feed=feed, start_law=law, deadline=law.duration)
+    terms, q0, i_s = IKTerms(sc.robot, 0.02), start_pose(sc, sc.robot), 2 * nlp.n
+    u_prev = np.append(-np.asarray(sc.robot.gravity(q0)).ravel(), 0.0)
+    lowest_margin = np.inf
+    for t0 in np.arange(0.0, law.duration - nlp.N * settings.h, settings.h):
+        s0, sd0, _ = law.evaluate(t0)
+        x = np.concatenate([q0, np.zeros(nlp.n), [float(s0), float(sd0)]])
+        plan = task.cold_guess(terms, x, t0)  # (along the law from where s is)
+        _, lbx, ubx = task.step(x, t0, u_prev, plan)
+        (lo, _), (hi, _) = nlp.unpack(lbx), nlp.unpack(ubx)
+        times = nlp.collocation_times(t0)
+        s_law, sd_law, _ = law.evaluate(times)
+        assert np.all(s_law[:, -1] >= lo[:, -1, i_s] - 1e-12), t0
+        assert np.all(sd_law <= hi[:, :, i_s + 1] + 1e-9), t0
+        lowest_margin = min(lowest_margin, float(np.min(hi[:, :, i_s + 1] - sd_law)))
+    assert lowest_margin < 1e-9  # (the law is at the bound somewhere: the test sees the binding case)
+    assert np.all(
+        feed.at(law.s(np.linspace(0, law.duration, 2001)))
+        >= law.evaluate(np.linspace(0, law.duration, 2001))[1] - 1e-12
+    )

@@ -107,6 +107,7 @@ class ScaledTiming:
         self.feed_square = 0.0  # [m^2/s] the integral of sd^2 over them
         self.travelled = 0.0  # [m] s reached
         self.slow_since: float | None = None  # [s] since when the feed has been below STALL_FEED
+        self._law_table: tuple[np.ndarray, np.ndarray] | None = None  # the start law's (s, t), see _law_feed_at
         if deadline is not None:  # the end time is the scenario's, fixed from the start (no feed reward)
             self.rest_from = deadline
 
@@ -160,7 +161,7 @@ class ScaledTiming:
         )
         lbx, ubx = nlp.bounds(t0, rest_from, self.end_pose)
         if self.program_feed is not None:
-            ubx = self._below_program_feed(ubx, x, plan)
+            ubx = self._below_program_feed(ubx, x, plan, t0)
         if self.rest_from is not None or self.done_from is not None:
             lbx, ubx = self._at_the_end(lbx, ubx, t0)
         elif self.slow_since is not None and t0 - self.slow_since >= PUSH_AFTER - 1e-9:
@@ -224,18 +225,41 @@ class ScaledTiming:
         )
         return nlp.pack(lo, lo_u)
 
-    def _below_program_feed(self, ubx: np.ndarray, x: np.ndarray, plan: np.ndarray | None) -> np.ndarray:
+    def _below_program_feed(self, ubx: np.ndarray, x: np.ndarray, plan: np.ndarray | None, t0: float) -> np.ndarray:
         """sd <= the program's lowest F within PROGRAM_LOOKAHEAD intervals at the highest feed of
         where the plan (shifted) puts each collocation point: a bound per point that the plan's
         s decides, so that D keeps each block's F within what a step moves the plan (checked in
-        the result: ``program_feed_exceeded_m_s``)."""
+        the result: ``program_feed_exceeded_m_s``).  With a deadline, never below the feed the law
+        that :meth:`_on_time` keeps D up with has where the plan is (:meth:`_law_feed_at`; the law
+        keeps to F): the look-ahead's bound is F's lower value up to 2 intervals before a fall and
+        after a rise, where the law, the fastest motion below F, is faster, and D cannot keep up
+        with it (seen on the bracket at 100 %: 54 infeasible steps where F rises from 50 to 75 mm/s
+        near the end, 20 % more energy than C).  (By position, not by time: a D ahead of the law,
+        which its acceleration free of the law's jerk limit allows, would otherwise be let enter a
+        block of low F at the law's feed before it; seen: 0.2 m/s above F.)"""
         nlp, settings = self.nlp, self.settings
         hi, hi_u = nlp.unpack(ubx)
         s = nlp.unpack(plan)[0][:, :, self.i_s] if plan is not None else np.full((nlp.N, nlp.d), x[self.i_s])
         reach = PROGRAM_LOOKAHEAD * settings.h * settings.feed_max
         cap = self.program_feed.lowest(s - reach, s + reach)
+        if self.deadline is not None and self.start_law is not None:
+            cap = np.maximum(cap, np.minimum(self._law_feed_at(s), self.program_feed.at(s)))
         hi[:, :, self.i_s + 1] = np.minimum(hi[:, :, self.i_s + 1], cap)
         return nlp.pack(hi, hi_u)
+
+    def _law_feed_at(self, s: np.ndarray) -> np.ndarray:
+        """The start law's feed where it is at s: its time there from a table of s(t) every
+        millisecond, refined by Newton steps on s(t) = s (exact to rounding where it moves)."""
+        law = self.start_law
+        if self._law_table is None:
+            t = np.linspace(0.0, law.duration, int(np.ceil(law.duration / 1e-3)) + 1)
+            self._law_table = (law.s(t), t)
+        t = np.interp(s, *self._law_table)
+        for _ in range(3):
+            s_t, sd_t, _ = law.evaluate(t)
+            moving = sd_t > 1e-9
+            t = np.where(moving, t + (s - s_t) / np.where(moving, sd_t, 1.0), t)
+        return law.evaluate(np.clip(t, 0.0, law.duration))[1]
 
     def _plan_s(self, x: np.ndarray, plan: np.ndarray | None) -> np.ndarray:
         """(N,) s at the ends of the (shifted) plan's intervals; without a plan, where s is now."""

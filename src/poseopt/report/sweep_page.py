@@ -26,7 +26,7 @@ def fig_energy_cycle_time(series: list[Series], folder: Path, title: str = "") -
     fig = Figure(figsize=(8.0, 5.2), layout="constrained")
     ax = fig.add_subplot()
     seen: dict[str, int] = {}
-    for s in series:
+    for j, s in enumerate(series):
         k = seen[s.method] = seen.get(s.method, -1) + 1
         color = COLORS.get(s.method, "k")
         style, marker = STYLES[k % len(STYLES)], MARKERS[k % len(MARKERS)]
@@ -60,12 +60,16 @@ def fig_energy_cycle_time(series: list[Series], folder: Path, title: str = "") -
             ax.plot(s.knee.cycle_time_s, s.knee.spent_J, "o", ms=14, mfc="none", color=color, mew=1.5)
         if s.axis and s.axis != "timing.duration":
             prefix = {"methods.smppo.feed_weight": "λ = ", "timing.feed_override": "× "}.get(s.axis, "")
+            side = 1 if j % 2 == 0 else -1  # (every other series labelled on the left: the labels of two
+            # series at the same cycle time, C and D over one override, stay apart)
             for i, p in enumerate(s.points):  # (staggered: points of one cycle time stay apart)
                 ax.annotate(
                     prefix + p.value,
                     (p.cycle_time_s, p.spent_J),
                     textcoords="offset points",
-                    xytext=(6, -10 + 9 * (i % 3)),
+                    xytext=(6 * side, -10 + 9 * (i % 3)),
+                    ha="left" if side > 0 else "right",
+                    color=color,
                     fontsize=7,
                 )
     ax.set_xlabel("cycle time [s]")

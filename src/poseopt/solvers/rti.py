@@ -32,7 +32,7 @@ A step is near enough to be applied when (:meth:`RealTimeIteration._applicable`)
 
 Newton steps that diverge (a violation beyond RTI_DIVERGED: the KKT matrix's inertia is wrong,
 as on the KR210 from its first warm step) are taken again, and from then on, with IPOPT's inertia
-correction (:meth:`RealTimeIteration._factorise`) while the inertia needs it.
+correction (:class:`~poseopt.solvers.kkt.BarrierKKT`) while the inertia needs it.
 
 A step not near enough is solved by IPOPT from the same warm start (``fallbacks``); cold starts
 (the first step, retries) and steps with variables fixed by their bounds (the end phase: rest
@@ -50,14 +50,12 @@ import time
 
 import casadi as ca
 import numpy as np
-import qdldl
-import scipy.sparse as sp
 
 from poseopt.ocp.horizon_nlp import HorizonNLP
-from poseopt.ocp.structure import coordinates
 from poseopt.runtime.calls import BufferedCall
 from poseopt.solvers.base import Solution, SolveStatus
 from poseopt.solvers.ipopt import IpoptSolver
+from poseopt.solvers.kkt import DUAL_REG, PRIMAL_REG, BarrierKKT
 
 RTI_MU = 1e-6  # the barrier parameter of every Newton step (IPOPT's warm_mu_init on warm starts)
 RTI_HORIZON_VIOL = 1e-2  # largest constraint violation left in an applied plan but for its last RTI_TAIL intervals
@@ -65,15 +63,8 @@ RTI_TAIL = 8  # the horizon's last intervals, left out of that check (where one 
 RTI_TAIL_VIOL = 1e-1  # ... held to this looser bound instead, but for the last RTI_FRESH (an infeasible stretch ahead)
 RTI_FRESH = 4  # unchecked: the last two (kept by the shift), the copy inserted before them, and the one before that
 RTI_FALLBACK_VIOL = 1e-4  # largest violation of the intervals a fallback may apply from a Newton-step plan
-PRIMAL_REG = 1e-8  # delta: keeps the Hessian block quasi-definite where W + Sigma is singular
-DUAL_REG = 1e-8  # eps: the equalities' diagonal entry (near-dependent servo constraints at rest)
-RTI_REFINE = 6  # iterative refinement rounds of each Newton step against the unregularised KKT matrix, at most ...
-REFINED = 1e-10  # ... until its residual is within this of the right-hand side's (each round gains ~1e-2)
 TO_BOUNDARY = 0.995  # fraction-to-the-boundary factor (IPOPT's tau_min)
 RTI_DUAL_TAIL = 8  # the horizon's last intervals, left out of the stationarity check (rti_dual_tol)
-INERTIA_FIRST = 1e-4  # the first primal shift of the inertia correction (IPOPT's first_hessian_perturbation)
-INERTIA_GROWTH = 8.0  # its growth per try (IPOPT's perturb_inc_fact)
-INERTIA_MAX = 1e20  # beyond it the step is IPOPT's (IPOPT's max_hessian_perturbation)
 CORRECTED_MAX_ITER = 5  # Newton steps a step at most with the inertia correction (D's rti_max_iter is 2)
 CORRECTED_DUAL_TOL = 1e-2  # the stationarity D's inertia-corrected steps must reach
 RTI_DIVERGED = 1.0  # a violation beyond this before the fresh intervals: the Newton steps ran away
@@ -97,14 +88,11 @@ class RealTimeIteration:
             raise NotImplementedError("real-time iterations handle equalities and g >= lbg rows only")
         terms, g_fun, stationarity = self._functions(nlp)
         self._terms, self._g, self._stationarity = BufferedCall(terms), BufferedCall(g_fun), BufferedCall(stationarity)
-        self._pattern, self._at = self._kkt_pattern()
-        self._factor: qdldl.Solver | None = None
+        self.kkt = BarrierKKT(nlp, self.equality)  # its pattern, factors and inertia correction
         self.firmed = 0  # Newton-step plans converged by IPOPT when the loop had to fall back on them (firm_up)
         # the last Newton-step plans (consecutive steps, newest last) with their NLPs' p, lbx, ubx (firm_up)
         self._history: list[tuple[Solution, np.ndarray, np.ndarray, np.ndarray]] = []
         self._newton_last = False  # the last solve was an accepted Newton step
-        self.last_delta = 0.0  # the inertia correction's last primal shift (the next one starts at a third of it)
-        self.inertia = False  # whether the Newton steps check the KKT's inertia (on once plain steps diverged)
 
     # ------------------------------------------------------------------ set-up
     @staticmethod
@@ -124,32 +112,6 @@ class RealTimeIteration:
         stationarity = ca.Function("rti_stationarity", [x, p, lam], [grad_f + ca.mtimes(jac.T, lam), g])
         return terms, nlp.constraints, stationarity
 
-    def _kkt_pattern(self) -> tuple[sp.csc_matrix, dict[str, np.ndarray]]:
-        """The upper triangle of the KKT matrix as one fixed pattern, and where in its nonzeros the
-        Hessian's, the Jacobian's (transposed) and the two diagonals' entries go."""
-        nlp = self.nlp
-        n, m = nlp.x.numel(), nlp.g.numel()
-        h_rows, h_cols = coordinates(nlp.derivatives["hess_lag"].sparsity_out(0))
-        j_rows, j_cols = coordinates(nlp.derivatives["jac_g"].sparsity_out(1))
-        parts = {
-            "hess": (h_rows, h_cols),
-            "diag_x": (np.arange(n), np.arange(n)),
-            "jac": (j_cols, n + j_rows),
-            "diag_g": (n + np.arange(m), n + np.arange(m)),
-        }
-        rows = np.concatenate([r for r, _ in parts.values()])
-        cols = np.concatenate([c for _, c in parts.values()])
-        pattern = sp.csc_matrix((np.ones(len(rows)), (rows, cols)), shape=(n + m, n + m))
-        pattern.sum_duplicates()
-        pattern.sort_indices()
-        # position of entry (r, c) in the pattern's nonzeros, which run column by column and down
-        # each column: the key c * size + r of every nonzero is ascending, so a search finds it
-        size = n + m
-        keys = np.repeat(np.arange(size, dtype=np.int64), np.diff(pattern.indptr)) * size + pattern.indices
-        return pattern, {
-            name: np.searchsorted(keys, np.asarray(c, np.int64) * size + r) for name, (r, c) in parts.items()
-        }
-
     # ------------------------------------------------------------------ a step
     def solve(
         self,
@@ -168,8 +130,8 @@ class RealTimeIteration:
             return self._ipopt(guess, p, lbx, ubx, lam_x, lam_g)
         started = time.perf_counter()
         w, lam, z_l, z_u, iterations, violation = self.newton(guess, p, lbx, ubx, lam_x, lam_g)
-        if not self.inertia and self._diverged(w, violation):  # the KKT's inertia was wrong: corrected
-            self.inertia = True
+        if not self.kkt.inertia and self._diverged(w, violation):  # the KKT's inertia was wrong: corrected
+            self.kkt.inertia = True
             w, lam, z_l, z_u, more, violation = self.newton(guess, p, lbx, ubx, lam_x, lam_g)
             iterations += more
         if np.all(np.isfinite(w)) and self._applicable(violation):
@@ -255,98 +217,6 @@ class RealTimeIteration:
             )
         return None
 
-    def kkt(
-        self, hess: np.ndarray, jac: np.ndarray, sigma: np.ndarray, diag_g: np.ndarray, data: np.ndarray | None = None
-    ) -> sp.csc_matrix:
-        """The upper triangle of [[W + diag(sigma), J'], [J, -diag(diag_g)]] in the fixed pattern,
-        from the nonzeros of W's upper triangle and of J (as the NLP's derivative functions give them)."""
-        data = np.empty(self._pattern.nnz) if data is None else data
-        data[:] = 0.0  # (the four parts' positions are disjoint but for the Hessian's diagonal)
-        data[self._at["hess"]] = hess
-        data[self._at["diag_x"]] += sigma
-        data[self._at["jac"]] = jac
-        data[self._at["diag_g"]] = -diag_g
-        return sp.csc_matrix((data, self._pattern.indices, self._pattern.indptr), shape=self._pattern.shape)
-
-    def _step(self, hess, jac, sigma, diag_g, data, rhs) -> np.ndarray | None:
-        """The Newton step (None if the KKT matrix could not be factorised): solved with the
-        regularised matrix's factors, then refined (up to RTI_REFINE rounds, until the residual is
-        REFINED of the right-hand side's) against the matrix without the regularisation, so that
-        it is the exact Newton step (of the inertia-corrected matrix, where :meth:`_factorise`
-        corrected it).  Without the refinement the regularisation (1e-8 on both diagonals, which
-        QDLDL's pivot-free LDL' needs) left residuals of up to 8 % of the right-hand side on the
-        reference's warm steps, and the iterates converged linearly, at a rate of ~0.1, instead of
-        quadratically."""
-        delta = self._factorise(hess, jac, sigma, diag_g, data)
-        if delta is None:
-            return None
-        step = self._factor.solve(rhs)
-        if RTI_REFINE:
-            exact = self.kkt(hess, jac, sigma - PRIMAL_REG + delta, np.where(self.equality, 0.0, diag_g))
-            diagonal = exact.diagonal()
-
-            def residual(x: np.ndarray) -> np.ndarray:  # (the upper triangle stored: K x = U x + U' x - diag(U) x)
-                return rhs - (exact @ x + exact.T @ x - diagonal * x)
-
-            r = residual(step)
-            target = REFINED * np.abs(rhs).max()
-            for _ in range(RTI_REFINE):
-                if np.abs(r).max() <= target:
-                    break
-                refined = step + self._factor.solve(r)
-                r_refined = residual(refined)
-                if not np.abs(r_refined).max() < np.abs(r).max():  # (a singular exact matrix: keep the better)
-                    break
-                step, r = refined, r_refined
-        return step if np.all(np.isfinite(step)) else None
-
-    def _factorise(self, hess, jac, sigma, diag_g, data) -> float | None:
-        """LDL' of the KKT matrix (QDLDL, no pivoting: the AMD ordering of the pattern is found
-        once); the primal shift delta_w of the inertia correction (0.0: none), or None if it could
-        not be factorised.  Plain until Newton steps diverge (:meth:`solve`), then with IPOPT's
-        inertia correction while it is needed (``inertia``):
-
-        A Newton step is a descent step only where the KKT matrix has n positive and m negative
-        pivots (W + Sigma positive definite on the constraints' nullspace); else (the KR210's
-        dynamics, whose Hessian of the Lagrangian is indefinite away from the last optimum: plain
-        steps from the shifted plan ran to violations of 1e3 and multipliers of 1e20) the Hessian
-        block is shifted by delta_w I, from INERTIA_FIRST up by INERTIA_GROWTH until the inertia
-        is right, as IPOPT does -- where the last factorisation needed a shift, a third of it is
-        tried first (on the KR210 nearly every step needs one: 2.5 factorisations an iteration
-        from 0, 1.5 so).  (The planar reference's steps hardly ever diverge: its results are those
-        of the plain steps, which its C and D were measured and tested with; checking the inertia
-        at every step changed them by 0.02-0.1 % and made D stop short of the end of a path left
-        at full feed.)  D's feed reward -lambda sd^2 makes its Hessian indefinite along the feed by
-        design and a shift damps that very decision, so D's corrected steps are applied only once
-        stationary to CORRECTED_DUAL_TOL (:meth:`_dual_tol`).
-
-        A zero pivot (QDLDL raises; seen on sMPPO, where the one-sided rows' entries reach 1e8 and
-        a 1e-8 regularisation is lost to rounding) is met as IPOPT meets a singular system: both
-        diagonal blocks regularised more, by 1e-6, then 1e-4."""
-        for extra in (0.0, 1e-6, 1e-4):
-            delta = self.last_delta / 3.0 if self.inertia else 0.0
-            while True:
-                kkt = self.kkt(hess, jac, sigma + extra + delta, diag_g + extra * self.equality, data)
-                try:
-                    if self._factor is None:
-                        self._factor = qdldl.Solver(kkt, upper=True)
-                    else:
-                        self._factor.update(kkt, upper=True)
-                except RuntimeError:  # "Input matrix is not quasi-definite" (a zero pivot)
-                    self._factor = None
-                    break
-                if not self.inertia:
-                    return 0.0
-                if int(np.count_nonzero(self._factor.factors()[1] < 0.0)) == len(diag_g):
-                    self.last_delta = delta
-                    self.inertia = delta > 0.0  # (no shift needed: plain steps again from the next one)
-                    return delta
-                delta = max(INERTIA_FIRST, self.last_delta / 3.0) if delta == 0.0 else INERTIA_GROWTH * delta
-                if delta > INERTIA_MAX:
-                    self._factor = None
-                    return None
-        return None
-
     def _near(self, violation: np.ndarray) -> bool:
         """Near enough to apply: the first interval (the one the loop applies) within
         ``constr_viol_tol``, the plan but for its last RTI_TAIL intervals within RTI_HORIZON_VIOL,
@@ -360,7 +230,7 @@ class RealTimeIteration:
     def _diverged(self, w: np.ndarray, violation: np.ndarray) -> bool:
         """Newton steps that ran away from the shifted plan (a violation beyond RTI_DIVERGED before
         the fresh intervals, or a non-finite iterate): steps along negative curvature, the KKT
-        matrix's inertia wrong (``_factorise``)."""
+        matrix's inertia wrong (:class:`~poseopt.solvers.kkt.BarrierKKT`)."""
         per = self.nlp.constraints_per_interval
         tail = violation[: max(per, len(violation) - RTI_FRESH * per)]
         return not np.all(np.isfinite(w)) or not np.all(np.isfinite(tail)) or float(tail.max()) > RTI_DIVERGED
@@ -378,7 +248,7 @@ class RealTimeIteration:
         short of the path's end and to spend more than C within the same duration; at 1e-4 instead
         43 of the KR210's first 100 steps fell back on IPOPT, at 1e-2 9, with 0.05 % less energy)."""
         tol = self.nlp.settings.rti_dual_tol
-        if self.inertia and self.nlp.n_extra:
+        if self.kkt.inertia and self.nlp.n_extra:
             return min(tol, CORRECTED_DUAL_TOL) if tol else CORRECTED_DUAL_TOL
         return tol
 
@@ -404,14 +274,13 @@ class RealTimeIteration:
         z_u = np.where(has_u, np.maximum(np.maximum(lam_x, 0.0), mu / s_u), 0.0)
         lam = np.array(lam_g, float)
         low, lbg = self.lower, self.nlp.lbg
-        data = np.empty(self._pattern.nnz)
         violation = np.full(len(lam), np.inf)
         iterations = 0
         self.steps: list[float] = []
         self.dual = np.inf
         dual_tol = self._dual_tol()
         head = max(self.nlp.per_interval, n - RTI_DUAL_TAIL * self.nlp.per_interval)
-        default = max(self.max_iter, CORRECTED_MAX_ITER) if self.inertia else self.max_iter
+        default = max(self.max_iter, CORRECTED_MAX_ITER) if self.kkt.inertia else self.max_iter
         for iterations in range(1, (max_iter or default) + 1):  # noqa: B007 (returned)
             grad_l, g, jac, hess = self._terms(w, p, lam)
             # the one-sided rows' slacks and their multipliers (sMPPO), from g at this iterate
@@ -422,7 +291,7 @@ class RealTimeIteration:
             r_x = -(grad_l - np.where(has_l, mu / s_l, 0.0) + np.where(has_u, mu / s_u, 0.0))
             r_g = -(g - slack) + np.where(low, s_g / z_g * (lam + mu / s_g), 0.0)
             r_g[self.equality] = -(g - lbg)[self.equality]
-            step = self._step(hess, jac, sigma, np.where(low, s_g / z_g, DUAL_REG), data, np.concatenate([r_x, r_g]))
+            step = self.kkt.step(hess, jac, sigma, np.where(low, s_g / z_g, DUAL_REG), np.concatenate([r_x, r_g]))
             if step is None:
                 break  # (violation as it was: the step is then IPOPT's)
             dw, dlam = step[:n], step[n:]

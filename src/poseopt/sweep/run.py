@@ -24,6 +24,14 @@ from poseopt.sweep.spec import Case, Sweep, write_case_file
 
 UNFINISHED = ("interrupted", "failed")
 RETRIES = 2  # a case whose worker dies runs again this many times
+LOCAL_WORKER_CONFIG = {  # the LocalCluster's workers: a case is one long single-threaded solve
+    # Dask's MALLOC_TRIM_THRESHOLD_ of 64 KiB hands freed memory back to the system at once: a case
+    # then spends 3x the system time in page faults (C on the 0.6 m test path: 1.27 s against
+    # 0.37 s, its solve 5 % slower); glibc's own threshold instead
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    # the statistical profiler (for the dashboard's profile page) samples every 10 ms
+    "distributed.worker.profile.enabled": False,
+}
 
 
 def run_case(case_file: str, method: str, folder: str) -> dict[str, Any]:
@@ -63,16 +71,34 @@ def finished_summary(case_file: Path, method: str, folder: Path) -> dict[str, An
     return summary if same and ok else None
 
 
+def expected_cost(case_file: Path, method: str) -> float:
+    """What orders the cases (Dask runs the highest first): the timing law's duration, a hundredth
+    of it for the methods that are not receding-horizon runs (seconds where those take minutes).
+    The longest cases start first, so that the last ones to start are short and the workers run
+    out of work at nearly the same time."""
+    from poseopt.config.loader import load_scenario
+    from poseopt.methods.registry import METHODS
+
+    try:
+        duration = load_scenario(case_file).timing.duration
+    except Exception:  # (a case that does not load fails in its task, with its reason)
+        return 0.0
+    return float(duration) * (1.0 if METHODS[method].receding else 0.01)
+
+
 def _client(scheduler: str | None, workers: int | None):
     from distributed import Client, LocalCluster
 
     address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS")
     if address:
         return Client(address), None
+    import dask
+
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(  # (":0": its HTTP server on a free port, not 8787, which another sweep may hold)
-        n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0"
-    )
+    with dask.config.set(LOCAL_WORKER_CONFIG):
+        cluster = LocalCluster(  # (":0": its HTTP server on a free port, not 8787, which another sweep may hold)
+            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0"
+        )
     return Client(cluster), cluster
 
 
@@ -113,7 +139,14 @@ def run_sweep(
             folder = out / "cases" / case.name
             key = f"poseopt-{case.name}-{time.time_ns()}"
             future = client.submit(
-                run_case, str(folder / "case.toml"), case.method, str(folder), key=key, retries=RETRIES, pure=False
+                run_case,
+                str(folder / "case.toml"),
+                case.method,
+                str(folder),
+                key=key,
+                retries=RETRIES,
+                pure=False,
+                priority=expected_cost(folder / "case.toml", case.method),
             )
             futures[future] = case
         try:

@@ -1,0 +1,153 @@
+"""The barrier KKT system of the real-time iterations (:mod:`poseopt.solvers.rti`) in one fixed
+sparsity pattern: assembled from the nonzeros of the NLP's derivative functions, factorised by
+QDLDL (ordered once), with IPOPT's inertia correction once switched on, and each Newton step
+refined against the matrix without its regularisation."""
+
+from __future__ import annotations
+
+import numpy as np
+import qdldl
+import scipy.sparse as sp
+
+from poseopt.ocp.horizon_nlp import HorizonNLP
+from poseopt.ocp.structure import coordinates
+
+PRIMAL_REG = 1e-8  # delta: keeps the Hessian block quasi-definite where W + Sigma is singular
+DUAL_REG = 1e-8  # eps: the equalities' diagonal entry (near-dependent servo constraints at rest)
+RTI_REFINE = 6  # iterative refinement rounds of each Newton step against the unregularised KKT matrix, at most ...
+REFINED = 1e-10  # ... until its residual is within this of the right-hand side's (each round gains ~1e-2)
+INERTIA_FIRST = 1e-4  # the first primal shift of the inertia correction (IPOPT's first_hessian_perturbation)
+INERTIA_GROWTH = 8.0  # its growth per try (IPOPT's perturb_inc_fact)
+INERTIA_MAX = 1e20  # beyond it the step is IPOPT's (IPOPT's max_hessian_perturbation)
+
+
+def kkt_pattern(nlp: HorizonNLP) -> tuple[sp.csc_matrix, dict[str, np.ndarray]]:
+    """The upper triangle of the KKT matrix as one fixed pattern, and where in its nonzeros the
+    Hessian's, the Jacobian's (transposed) and the two diagonals' entries go."""
+    n, m = nlp.x.numel(), nlp.g.numel()
+    h_rows, h_cols = coordinates(nlp.derivatives["hess_lag"].sparsity_out(0))
+    j_rows, j_cols = coordinates(nlp.derivatives["jac_g"].sparsity_out(1))
+    parts = {
+        "hess": (h_rows, h_cols),
+        "diag_x": (np.arange(n), np.arange(n)),
+        "jac": (j_cols, n + j_rows),
+        "diag_g": (n + np.arange(m), n + np.arange(m)),
+    }
+    rows = np.concatenate([r for r, _ in parts.values()])
+    cols = np.concatenate([c for _, c in parts.values()])
+    pattern = sp.csc_matrix((np.ones(len(rows)), (rows, cols)), shape=(n + m, n + m))
+    pattern.sum_duplicates()
+    pattern.sort_indices()
+    # position of entry (r, c) in the pattern's nonzeros, which run column by column and down
+    # each column: the key c * size + r of every nonzero is ascending, so a search finds it
+    size = n + m
+    keys = np.repeat(np.arange(size, dtype=np.int64), np.diff(pattern.indptr)) * size + pattern.indices
+    return pattern, {name: np.searchsorted(keys, np.asarray(c, np.int64) * size + r) for name, (r, c) in parts.items()}
+
+
+class BarrierKKT:
+    """[[W + Sigma + delta I, J'], [J, -D]] of a horizon NLP: its pattern, its LDL' factors (kept
+    from step to step: the ordering is the pattern's) and the inertia correction's state."""
+
+    def __init__(self, nlp: HorizonNLP, equality: np.ndarray) -> None:
+        self.equality = equality  # the rows of g that are equalities (D = eps there)
+        self.pattern, self.at = kkt_pattern(nlp)
+        self._data = np.empty(self.pattern.nnz)
+        self.factor: qdldl.Solver | None = None
+        self.last_delta = 0.0  # the inertia correction's last primal shift (the next one starts at a third of it)
+        self.inertia = False  # whether the factorisation checks the inertia (on once plain steps diverged)
+
+    def matrix(
+        self, hess: np.ndarray, jac: np.ndarray, sigma: np.ndarray, diag_g: np.ndarray, data: np.ndarray | None = None
+    ) -> sp.csc_matrix:
+        """The upper triangle of [[W + diag(sigma), J'], [J, -diag(diag_g)]] in the fixed pattern,
+        from the nonzeros of W's upper triangle and of J (as the NLP's derivative functions give them)."""
+        data = np.empty(self.pattern.nnz) if data is None else data
+        data[:] = 0.0  # (the four parts' positions are disjoint but for the Hessian's diagonal)
+        data[self.at["hess"]] = hess
+        data[self.at["diag_x"]] += sigma
+        data[self.at["jac"]] = jac
+        data[self.at["diag_g"]] = -diag_g
+        return sp.csc_matrix((data, self.pattern.indices, self.pattern.indptr), shape=self.pattern.shape)
+
+    def step(self, hess, jac, sigma, diag_g, rhs) -> np.ndarray | None:
+        """The Newton step (None if the KKT matrix could not be factorised): solved with the
+        regularised matrix's factors, then refined (up to RTI_REFINE rounds, until the residual is
+        REFINED of the right-hand side's) against the matrix without the regularisation, so that
+        it is the exact Newton step (of the inertia-corrected matrix, where :meth:`_factorise`
+        corrected it).  Without the refinement the regularisation (1e-8 on both diagonals, which
+        QDLDL's pivot-free LDL' needs) left residuals of up to 8 % of the right-hand side on the
+        reference's warm steps, and the iterates converged linearly, at a rate of ~0.1, instead of
+        quadratically."""
+        delta = self._factorise(hess, jac, sigma, diag_g)
+        if delta is None:
+            return None
+        step = self.factor.solve(rhs)
+        if RTI_REFINE:
+            exact = self.matrix(hess, jac, sigma - PRIMAL_REG + delta, np.where(self.equality, 0.0, diag_g))
+            diagonal = exact.diagonal()
+
+            def residual(x: np.ndarray) -> np.ndarray:  # (the upper triangle stored: K x = U x + U' x - diag(U) x)
+                return rhs - (exact @ x + exact.T @ x - diagonal * x)
+
+            r = residual(step)
+            target = REFINED * np.abs(rhs).max()
+            for _ in range(RTI_REFINE):
+                if np.abs(r).max() <= target:
+                    break
+                refined = step + self.factor.solve(r)
+                r_refined = residual(refined)
+                if not np.abs(r_refined).max() < np.abs(r).max():  # (a singular exact matrix: keep the better)
+                    break
+                step, r = refined, r_refined
+        return step if np.all(np.isfinite(step)) else None
+
+    def _factorise(self, hess, jac, sigma, diag_g) -> float | None:
+        """LDL' of the KKT matrix (QDLDL, no pivoting: the AMD ordering of the pattern is found
+        once); the primal shift delta_w of the inertia correction (0.0: none), or None if it could
+        not be factorised.  Plain until Newton steps diverge (``RealTimeIteration.solve``), then
+        with IPOPT's inertia correction while it is needed (``inertia``):
+
+        A Newton step is a descent step only where the KKT matrix has n positive and m negative
+        pivots (W + Sigma positive definite on the constraints' nullspace); else (the KR210's
+        dynamics, whose Hessian of the Lagrangian is indefinite away from the last optimum: plain
+        steps from the shifted plan ran to violations of 1e3 and multipliers of 1e20) the Hessian
+        block is shifted by delta_w I, from INERTIA_FIRST up by INERTIA_GROWTH until the inertia
+        is right, as IPOPT does -- where the last factorisation needed a shift, a third of it is
+        tried first (on the KR210 nearly every step needs one: 2.5 factorisations an iteration
+        from 0, 1.5 so).  (The planar reference's steps hardly ever diverge: its results are those
+        of the plain steps, which its C and D were measured and tested with; checking the inertia
+        at every step changed them by 0.02-0.1 % and made D stop short of the end of a path left
+        at full feed.)  D's feed reward -lambda sd^2 makes its Hessian indefinite along the feed by
+        design and a shift damps that very decision, so D's corrected steps are applied only once
+        stationary to the rti module's CORRECTED_DUAL_TOL.
+
+        A zero pivot (QDLDL raises; seen on sMPPO, where the one-sided rows' entries reach 1e8 and
+        a 1e-8 regularisation is lost to rounding) is met as IPOPT meets a singular system: both
+        diagonal blocks regularised more, by 1e-6, then 1e-4."""
+        for extra in (0.0, 1e-6, 1e-4):
+            delta = self.last_delta / 3.0 if self.inertia else 0.0
+            while True:
+                kkt = self.matrix(hess, jac, sigma + extra + delta, diag_g + extra * self.equality, self._data)
+                try:
+                    if self.factor is None:
+                        self.factor = qdldl.Solver(kkt, upper=True)
+                    else:
+                        self.factor.update(kkt, upper=True)
+                except RuntimeError:  # "Input matrix is not quasi-definite" (a zero pivot)
+                    self.factor = None
+                    break
+                if not self.inertia:
+                    return 0.0
+                if int(np.count_nonzero(self.factor.factors()[1] < 0.0)) == len(diag_g):
+                    self.last_delta = delta
+                    self.inertia = delta > 0.0  # (no shift needed: plain steps again from the next one)
+                    return delta
+                delta = max(INERTIA_FIRST, self.last_delta / 3.0) if delta == 0.0 else INERTIA_GROWTH * delta
+                if delta > INERTIA_MAX:
+                    self.factor = None
+                    return None
+        return None
+
+
+__all__ = ["DUAL_REG", "PRIMAL_REG", "BarrierKKT", "kkt_pattern"]
