@@ -116,6 +116,31 @@ def test_the_full_orientation_holds_the_rotation_about_the_tool_axis_and_costs_e
     assert spent_fixed > 1.01 * spent_free  # the rotation about the tool axis saves energy
 
 
+def test_an_nc_program_in_the_workpiece_frame_keeps_its_geometry_and_its_feed_law(tmp_path):
+    """examples/kr210_bracket.toml: the bracket's G-code on a table in front of the KR210. Its
+    path is the planar program's moved rigidly into the frame (every point to 1e-12 m, the same
+    arc length), the tool axis the frame's -z; the feed law, which depends only on the arc length
+    and the curvature, is the planar program's to rounding (the curvature of the moved spline at
+    its 0.9 mm blends differs in the last digits: the duration by ~1e-10 of itself)."""
+    examples = Path(__file__).resolve().parents[1] / "examples"
+    spatial = poseopt.load_scenario(examples / "kr210_bracket.toml")
+    (tmp_path / "planar.toml").write_text(
+        f'base = "paper"\n[path]\ngcode = "{(examples / "bracket.nc").as_posix()}"\norigin = [0.0, 0.0]\n'
+        'blend_tolerance = 0.0005\n[timing]\nlaw = "feed"\nmax_acceleration = 1.0\nmax_jerk = 10.0\n'
+        "rapid_feed = 0.25\n"
+    )
+    planar = poseopt.load_scenario(tmp_path / "planar.toml")
+    s = np.linspace(0.0, planar.path.length, 20001)
+    frame = spatial.path.frame
+    on_table = frame.points(np.column_stack([planar.path.position(s), np.zeros(len(s))]))
+    assert spatial.path.length == pytest.approx(planar.path.length, rel=1e-14)
+    assert np.abs(spatial.path.position(s) - on_table).max() < 1e-12
+    assert np.allclose(spatial.path.axis(s), [0.0, 0.0, -1.0], atol=1e-12)  # (the table's frame: z up)
+    assert spatial.timing.duration == pytest.approx(planar.timing.duration, rel=1e-9)
+    t = np.linspace(0.0, planar.timing.duration, 2001)
+    assert np.abs(spatial.timing.s(t) - planar.timing.s(t)).max() < 1e-9
+
+
 def _to_pin(model, names, q):
     qp = pin.neutral(model)
     for name, v in zip(names, q):

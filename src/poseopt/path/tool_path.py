@@ -106,6 +106,11 @@ class ToolPath:
     def layout(self):
         return self.path.layout
 
+    @property
+    def spline(self) -> BSpline:
+        """p(s)'s B-spline (the planar one's knots; the feed law's zone limits read them)."""
+        return self.path.spline
+
     def position(self, s: np.ndarray | float) -> np.ndarray:
         return self.path.position(s)
 
