@@ -393,3 +393,24 @@ def test_the_feed_law_stays_inside_ds_bounds_when_d_is_done_by_its_duration(tmp_
         feed.at(law.s(np.linspace(0, law.duration, 2001)))
         >= law.evaluate(np.linspace(0, law.duration, 2001))[1] - 1e-12
     )
+
+
+def test_d_done_by_the_feed_laws_duration_spends_no_more_than_c_and_keeps_to_f(tmp_path):
+    """The program of the test above (F 50, 100, 30 mm/s) with D done by the feed law's own
+    duration at 100 %: its only timing freedom is what its path acceleration (torque-bound) has
+    beyond the law's jerk limit. D is done in time, at rest, never above the program's F, every
+    step solved, and spends no more than C on the law (the law's motion is a feasible point of
+    D's problem)."""
+    (tmp_path / "p.nc").write_text("G21 G90 G0 X0 Y0\nG1 X60 F3000\nG1 X150 F6000\nG1 X200 F1800\n")
+    (tmp_path / "s.toml").write_text(
+        'base = "paper"\n[path]\ngcode = "p.nc"\norigin = [1.5, 0.8]\n[methods.mppo]\nhorizon = 16\nh = 0.05\n'
+        'degree = 3\n[methods.smppo]\nfinish = "duration"\n'
+    )
+    sc = poseopt.load_scenario(tmp_path / "s.toml")
+    c, d = poseopt.run(sc, "mppo"), poseopt.run(sc, "smppo")
+    spent = {r.method: r.evaluation.energy_J - r.evaluation.energy_potential_change_J for r in (c, d)}
+    summary = d.summary()
+    assert summary["status"] == "ok" and summary["at_rest"]
+    assert summary["path_end_s"] <= sc.timing.duration + sc.smppo.h + 1e-9  # (at the first boundary after it)
+    assert summary["program_feed_exceeded_m_s"] < 1e-6
+    assert spent["smppo"] <= spent["mppo"]

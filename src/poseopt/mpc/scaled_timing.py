@@ -77,6 +77,7 @@ PUSH_AFTER = 0.5  # [s] a feed below STALL_FEED this long short of the end: the 
 PUSH_FEED = 0.02  # [m/s] ... at this feed at least (``ScaledTiming._push``)
 STALL_FEED = 1e-3  # [m/s] a feed below this for stall_time seconds, short of the end, is a stall
 PROGRAM_LOOKAHEAD = 2  # intervals at feed_max: how far either side of a point its programmed-feed bound looks
+LAW_SLACK = 1e-4  # [m] finish = "duration" under the program's feed: D at most this far behind the feed law
 MIN_TRAVEL = 0.05  # [m] the loss per metre so far counts from this much path on
 
 
@@ -126,7 +127,7 @@ class ScaledTiming:
             remaining = self.deadline - (t0 + nlp.N * settings.h)
         progress = settings.progress_weight
         if progress is None and self.deadline is not None:
-            progress = self._put_off_cost(x, t0)
+            progress = 0.0 if self._keeps_up_with_the_law else self._put_off_cost(x, t0)
         if progress is None:  # what a metre of the rest of the path costs, at least: the holding
             # power at the highest feed, or the loss per metre so far if that is more
             progress = max(
@@ -170,6 +171,14 @@ class ScaledTiming:
             lbx = self._on_time(lbx, ubx, t0)
         return p, lbx, ubx
 
+    @property
+    def _keeps_up_with_the_law(self) -> bool:
+        """finish = "duration" under the program's feed: :meth:`_on_time` holds D to the feed law's
+        s(t), the fastest motion below F, so nothing can be put off and the put-off cost would only
+        reward running ahead of the law, which saves nothing with the end time fixed (seen on the
+        bracket at 150 %: up to 95 mm ahead, 0.2 % more energy than C; without it 0.7 % less)."""
+        return self.deadline is not None and self.start_law is not None and self.program_feed is not None
+
     def _put_off_cost(self, x: np.ndarray, t0: float) -> float:
         """finish = "duration": what each metre left at the horizon's end costs [J/m].  Finishing
         early saves nothing (the holding time until the deadline is fixed), but a metre put off
@@ -201,9 +210,10 @@ class ScaledTiming:
         ends = nlp.collocation_times(t0)[:, -1]
         left = self.deadline - ends
         wanted = length - ON_TIME_FEED * settings.feed_max * np.maximum(left, 0.0)
-        if self.start_law is not None and self.program_feed is not None:  # (the program's feed law is
-            # the fastest motion below its F: behind it, nothing catches up by the deadline)
-            wanted = self.start_law.s(ends)
+        if self._keeps_up_with_the_law:  # (the program's feed law is the fastest motion below its F:
+            # behind it, nothing catches up by the deadline; LAW_SLACK behind it, D's bounds and the
+            # law's motion are not consistent to the last micrometre between collocation points)
+            wanted = self.start_law.s(ends) - LAW_SLACK
         elif self.start_law is not None:
             wanted = np.minimum(wanted, self.start_law.s(ends))
         lo[:, -1, self.i_s] = np.minimum(np.maximum(lo[:, -1, self.i_s], wanted), hi[:, -1, self.i_s])
@@ -229,21 +239,28 @@ class ScaledTiming:
         """sd <= the program's lowest F within PROGRAM_LOOKAHEAD intervals at the highest feed of
         where the plan (shifted) puts each collocation point: a bound per point that the plan's
         s decides, so that D keeps each block's F within what a step moves the plan (checked in
-        the result: ``program_feed_exceeded_m_s``).  With a deadline, never below the feed the law
-        that :meth:`_on_time` keeps D up with has where the plan is (:meth:`_law_feed_at`; the law
-        keeps to F): the look-ahead's bound is F's lower value up to 2 intervals before a fall and
-        after a rise, where the law, the fastest motion below F, is faster, and D cannot keep up
+        the result: ``program_feed_exceeded_m_s``).  Where D must keep up with the feed law
+        (:meth:`_on_time`), never below the law's feed where D is (:meth:`_law_feed_at`), within F
+        there -- D's s taken as the plan's, but no further ahead of the law than D is now, nor
+        behind it: the look-ahead's bound is F's lower value up to 2 intervals before a fall and
+        after a rise, where the law, the fastest motion below F, is faster, so D could not keep up
         with it (seen on the bracket at 100 %: 54 infeasible steps where F rises from 50 to 75 mm/s
-        near the end, 20 % more energy than C).  (By position, not by time: a D ahead of the law,
-        which its acceleration free of the law's jerk limit allows, would otherwise be let enter a
-        block of low F at the law's feed before it; seen: 0.2 m/s above F.)"""
+        near the end, 20 % more energy than C).  The plan's s alone is not enough: its tail,
+        extended at a constant feed and hardly refined by one Newton step, lags behind the law
+        where it speeds up and runs ahead of it where it slows down (seen: infeasible steps at
+        both on a 0.2 m program).  By position, not by the law's feed at that time: a D ahead of
+        the law, which its acceleration free of the law's jerk limit allows, would be let into a
+        block of lower F at the law's feed (seen: 0.16 m/s above F on the bracket)."""
         nlp, settings = self.nlp, self.settings
         hi, hi_u = nlp.unpack(ubx)
         s = nlp.unpack(plan)[0][:, :, self.i_s] if plan is not None else np.full((nlp.N, nlp.d), x[self.i_s])
         reach = PROGRAM_LOOKAHEAD * settings.h * settings.feed_max
         cap = self.program_feed.lowest(s - reach, s + reach)
-        if self.deadline is not None and self.start_law is not None:
-            cap = np.maximum(cap, np.minimum(self._law_feed_at(s), self.program_feed.at(s)))
+        if self._keeps_up_with_the_law:  # (D at the law, LAW_SLACK behind it at most, or ahead)
+            s_law = self.start_law.s(nlp.collocation_times(t0))
+            lead = max(0.0, float(x[self.i_s] - self.start_law.s(t0)))  # [m] how far D is ahead of the law now
+            at = s_law + np.clip(s - s_law, 0.0, lead)  # where D is: the plan's s, within its lead of the law
+            cap = np.maximum(cap, np.minimum(self._law_feed_at(at), self.program_feed.at(at)))
         hi[:, :, self.i_s + 1] = np.minimum(hi[:, :, self.i_s + 1], cap)
         return nlp.pack(hi, hi_u)
 
