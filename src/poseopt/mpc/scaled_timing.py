@@ -53,6 +53,7 @@ import numpy as np
 from poseopt.config.settings import SMPPOSettings
 from poseopt.ik.common import IKTerms
 from poseopt.mpc.guesses import extend_last_interval, holding_torques, ik_states
+from poseopt.mpc.program_feed_bound import PROGRAM_LOOKAHEAD, ProgramFeedBound
 from poseopt.mpc.task import interval_energy
 from poseopt.path.contour import ProgramFeed
 from poseopt.path.spline import ReferencePath
@@ -76,7 +77,6 @@ ON_TIME_FEED = 0.8  # finish = "duration": the path left must be doable at this 
 PUSH_AFTER = 0.5  # [s] a feed below STALL_FEED this long short of the end: the horizon must move on
 PUSH_FEED = 0.02  # [m/s] ... at this feed at least (``ScaledTiming._push``)
 STALL_FEED = 1e-3  # [m/s] a feed below this for stall_time seconds, short of the end, is a stall
-PROGRAM_LOOKAHEAD = 2  # intervals at feed_max: how far either side of a point its programmed-feed bound looks
 LAW_SLACK = 1e-4  # [m] finish = "duration" under the program's feed: D at most this far behind the feed law
 MIN_TRAVEL = 0.05  # [m] the loss per metre so far counts from this much path on
 
@@ -108,9 +108,13 @@ class ScaledTiming:
         self.feed_square = 0.0  # [m^2/s] the integral of sd^2 over them
         self.travelled = 0.0  # [m] s reached
         self.slow_since: float | None = None  # [s] since when the feed has been below STALL_FEED
-        self._law_table: tuple[np.ndarray, np.ndarray] | None = None  # the start law's (s, t), see _law_feed_at
         if deadline is not None:  # the end time is the scenario's, fixed from the start (no feed reward)
             self.rest_from = deadline
+        self.feed_bound = (  # sd below the program's F (and where D keeps up with the law, at its feed)
+            ProgramFeedBound(program_feed, start_law if self._keeps_up_with_the_law else None)
+            if program_feed is not None
+            else None
+        )
 
     def holding_power(self, q: np.ndarray) -> float:
         """P_w at rest in pose q: the drives' losses under the holding torque -g(q) [W]."""
@@ -236,47 +240,15 @@ class ScaledTiming:
         return nlp.pack(lo, lo_u)
 
     def _below_program_feed(self, ubx: np.ndarray, x: np.ndarray, plan: np.ndarray | None, t0: float) -> np.ndarray:
-        """sd <= the program's lowest F within PROGRAM_LOOKAHEAD intervals at the highest feed of
-        where the plan (shifted) puts each collocation point: a bound per point that the plan's
-        s decides, so that D keeps each block's F within what a step moves the plan (checked in
-        the result: ``program_feed_exceeded_m_s``).  Where D must keep up with the feed law
-        (:meth:`_on_time`), never below the law's feed where D is (:meth:`_law_feed_at`), within F
-        there -- D's s taken as the plan's, but no further ahead of the law than D is now, nor
-        behind it: the look-ahead's bound is F's lower value up to 2 intervals before a fall and
-        after a rise, where the law, the fastest motion below F, is faster, so D could not keep up
-        with it (seen on the bracket at 100 %: 54 infeasible steps where F rises from 50 to 75 mm/s
-        near the end, 20 % more energy than C).  The plan's s alone is not enough: its tail,
-        extended at a constant feed and hardly refined by one Newton step, lags behind the law
-        where it speeds up and runs ahead of it where it slows down (seen: infeasible steps at
-        both on a 0.2 m program).  By position, not by the law's feed at that time: a D ahead of
-        the law, which its acceleration free of the law's jerk limit allows, would be let into a
-        block of lower F at the law's feed (seen: 0.16 m/s above F on the bracket)."""
+        """sd below the program's F (:mod:`poseopt.mpc.program_feed_bound`), at the points where the
+        plan (shifted) puts them."""
         nlp, settings = self.nlp, self.settings
         hi, hi_u = nlp.unpack(ubx)
         s = nlp.unpack(plan)[0][:, :, self.i_s] if plan is not None else np.full((nlp.N, nlp.d), x[self.i_s])
         reach = PROGRAM_LOOKAHEAD * settings.h * settings.feed_max
-        cap = self.program_feed.lowest(s - reach, s + reach)
-        if self._keeps_up_with_the_law:  # (D at the law, LAW_SLACK behind it at most, or ahead)
-            s_law = self.start_law.s(nlp.collocation_times(t0))
-            lead = max(0.0, float(x[self.i_s] - self.start_law.s(t0)))  # [m] how far D is ahead of the law now
-            at = s_law + np.clip(s - s_law, 0.0, lead)  # where D is: the plan's s, within its lead of the law
-            cap = np.maximum(cap, np.minimum(self._law_feed_at(at), self.program_feed.at(at)))
+        cap = self.feed_bound.cap(s, reach, nlp.collocation_times(t0), float(x[self.i_s]), t0)
         hi[:, :, self.i_s + 1] = np.minimum(hi[:, :, self.i_s + 1], cap)
         return nlp.pack(hi, hi_u)
-
-    def _law_feed_at(self, s: np.ndarray) -> np.ndarray:
-        """The start law's feed where it is at s: its time there from a table of s(t) every
-        millisecond, refined by Newton steps on s(t) = s (exact to rounding where it moves)."""
-        law = self.start_law
-        if self._law_table is None:
-            t = np.linspace(0.0, law.duration, int(np.ceil(law.duration / 1e-3)) + 1)
-            self._law_table = (law.s(t), t)
-        t = np.interp(s, *self._law_table)
-        for _ in range(3):
-            s_t, sd_t, _ = law.evaluate(t)
-            moving = sd_t > 1e-9
-            t = np.where(moving, t + (s - s_t) / np.where(moving, sd_t, 1.0), t)
-        return law.evaluate(np.clip(t, 0.0, law.duration))[1]
 
     def _plan_s(self, x: np.ndarray, plan: np.ndarray | None) -> np.ndarray:
         """(N,) s at the ends of the (shifted) plan's intervals; without a plan, where s is now."""
