@@ -286,10 +286,10 @@ def test_compare_runs_the_methods_asked_for(short_scenario, tmp_path, capsys):
 def test_compare_computes_the_receding_horizon_runs_side_by_side_by_default(monkeypatch, cores, todo, jobs):
     """Default ``--jobs``: one per core, and on 2+ cores at least one per receding-horizon run (three
     about equally long runs on two cores end after ~1.5 runs' time together, not 2); one core: in turn."""
-    from poseopt import cli
+    from poseopt.cli import compare
 
-    monkeypatch.setattr(cli, "_cores", lambda: cores)
-    assert cli._default_jobs(todo) == jobs
+    monkeypatch.setattr(compare, "_cores", lambda: cores)
+    assert compare.default_jobs(todo) == jobs
 
 
 def test_the_papers_figures_stand_beside_its_reference_path_only(paper, short_scenario):

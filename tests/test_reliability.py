@@ -246,10 +246,10 @@ def test_compare_recomputes_what_is_interrupted_stale_or_asked_for(compared, tmp
     """Which results count as finished; the recomputation itself is stood in for by the first
     compare's result (a real recomputation is the determinism test below), and the figures are
     not drawn (what this test is about is which methods run)."""
-    from poseopt import cli
+    from poseopt.cli import compare
     from poseopt.report.files import read_result
 
-    monkeypatch.setattr(cli, "write_figures", lambda *args, **kwargs: [])
+    monkeypatch.setattr(compare, "write_figures", lambda *args, **kwargs: [])
 
     out = tmp_path / "out"
     shutil.copytree(compared.out, out)

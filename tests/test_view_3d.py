@@ -55,10 +55,15 @@ def test_the_view_is_self_contained_and_animates_the_robot_along_the_path(report
     assert re.search(r"plotly\.js v\d", text)  # the library itself is in the page
     figure = _figure(text)
     names = [trace["name"] for trace in figure["data"]]
-    assert names == ["reference path", "ik: flange", "ik: robot"]
-    robot = figure["data"][-1]
+    assert names == ["reference path", "ik: flange", "ik: robot", "ik: shapes"]
+    robot = figure["data"][2]
     points = result.robot.points(result.trajectory.q[:1])[0]  # t = 0: the start pose
     assert np.allclose(np.c_[_array(robot["x"]), _array(robot["y"]), _array(robot["z"])], points, atol=1e-9)
+    shapes = figure["data"][3]  # the links' meshes, at the start pose too
+    start = np.vstack(
+        [v for v, _ in result.scenario.cell.meshes.world(tuple(result.robot.names), result.trajectory.q[0])]
+    )
+    assert np.allclose(np.c_[_array(shapes["x"]), _array(shapes["y"]), _array(shapes["z"])], start, atol=1e-9)
     steps = figure["layout"]["sliders"][0]["steps"]
     assert len(steps) > 50 and float(steps[-1]["label"]) == pytest.approx(result.trajectory.t[-1], abs=0.05)
 
@@ -84,4 +89,53 @@ def test_a_headless_browser_renders_the_view_offline(report, tmp_path):
     dom = done.stdout
     view = dom[dom.index(f'id="{VIEW_ID}"') :]
     assert 'class="gl-container"' in view and "main-svg" in view  # plotly ran and drew the WebGL scene
-    assert view.count('class="legendtoggle"') == 3  # one per trace
+    assert view.count('class="legendtoggle"') == 4  # one per trace
+
+
+# appended to a copy of the page: play the view to its last frame, then write where the first
+# vertex of the links' shapes is
+PROBE = """<script>
+window.addEventListener("load", function () {
+  var gd = document.getElementById("%s");
+  Plotly.animate(gd, ["%s"], {frame: {duration: 0, redraw: true}, transition: {duration: 0}, mode: "immediate"})
+    .then(function () {
+      var m = gd.data.filter(function (t) { return t.type === "mesh3d"; })[0];
+      var out = document.createElement("pre");
+      out.id = "probe";
+      out.textContent = JSON.stringify([m.x[0], m.y[0], m.z[0]]);
+      document.body.appendChild(out);
+    });
+});
+</script>"""
+
+
+@pytest.mark.skipif(shutil.which("chromium") is None, reason="needs a headless Chromium")
+def test_the_links_shapes_move_with_the_robot_when_the_view_plays(report, tmp_path):
+    """The page's script moves the shapes to each frame's pose: at the last frame the first vertex
+    is where the link's pose at that time puts it (to the 0.1 mm the page rounds vertices to)."""
+    result, page = report
+    end = result.trajectory.t[-1]
+    probe = tmp_path / "probe.html"
+    probe.write_text(page.read_text().replace("</body>", PROBE % (VIEW_ID, f"{end:.2f}") + "</body>"))
+    done = subprocess.run(
+        [
+            "chromium",
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            f"--user-data-dir={tmp_path / 'profile'}",
+            "--virtual-time-budget=10000",
+            "--dump-dom",
+            probe.as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    found = re.search(r'<pre id="probe">([^<]*)</pre>', done.stdout)
+    assert found, "the page did not play to its last frame"
+    q, _ = result.trajectory.sample(np.array([end]))
+    there, _ = result.scenario.cell.meshes.world(tuple(result.robot.names), q[0])[0]
+    start, _ = result.scenario.cell.meshes.world(tuple(result.robot.names), result.trajectory.q[0])[0]
+    assert np.allclose(json.loads(found.group(1)), there[0], atol=2e-4)
+    assert np.linalg.norm(there[0] - start[0]) > 1e-2  # (it did move)

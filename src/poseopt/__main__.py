@@ -2,4 +2,5 @@
 
 from poseopt.cli import main
 
-raise SystemExit(main())
+if __name__ == "__main__":  # (not when compare's side-by-side workers import it as "__mp_main__")
+    raise SystemExit(main())

@@ -44,6 +44,7 @@ def read_cell(robot: Table) -> CellSpec:
         urdf, source, flange = preset.arm_urdf, preset.source, preset.flange_link
         track_default, tool_default = preset.track, preset.tool
         mount, mount_rpy, flange_rpy = preset.mount, preset.mount_rpy, preset.flange_rpy
+        folder = preset.folder
     else:
         source = robot.string("urdf")
         try:
@@ -55,6 +56,7 @@ def read_cell(robot: Table) -> CellSpec:
         except ET.ParseError as err:
             raise ScenarioError(source, "", f"malformed URDF (XML): {err}") from None
         flange = robot.string("flange", choices=tuple(links))
+        folder = str(Path(source).resolve().parent)
         track_default, tool_default = None, None
         mount = robot.vector("mount", (0.0, 0.0, 0.0), n=3)
         mount_rpy = robot.vector("mount_rpy", (0.0, 0.0, 0.0), n=3, unit="rad")
@@ -67,7 +69,18 @@ def read_cell(robot: Table) -> CellSpec:
     overrides = _links(robot.table("links", required=False), urdf)
     robot.done()
     cell = Cell(
-        urdf, flange, efforts, tool, track, stage, mount, mount_rpy, flange_rpy, source=source, overrides=overrides
+        urdf,
+        flange,
+        efforts,
+        tool,
+        track,
+        stage,
+        mount,
+        mount_rpy,
+        flange_rpy,
+        source=source,
+        overrides=overrides,
+        folder=folder,
     )
     return CellSpec(cell, gravity, cell_name)
 

@@ -16,9 +16,11 @@ import math
 from dataclasses import dataclass
 from functools import cached_property
 from importlib import resources
+from pathlib import Path
 
 import numpy as np
 
+from poseopt.model.meshes import RobotMeshes
 from poseopt.model.robot import Robot
 from poseopt.model.spatial import spatial_robot
 from poseopt.model.urdf import Body, Cell, Limits, Stage, Tool, Track, compose_urdf, moving_joints
@@ -52,6 +54,7 @@ def kr210_cell(efforts: dict[str, float], stage: bool = False) -> Cell:
         mount_rpy=(0.0, 0.0, math.pi / 2),
         flange_rpy=(0.0, math.pi / 2, 0.0),
         source=f"rtbdata/{KR210_URDF}",
+        folder=str(resources.files("rtbdata").joinpath(KR210_URDF).parent),
     )
 
 
@@ -99,6 +102,11 @@ class CellSpec:
 
     def robot(self) -> Robot:
         return spatial_robot(self.urdf, self.gravity, orientation=self.orientation)
+
+    @cached_property
+    def meshes(self) -> RobotMeshes:
+        """The shapes of the composed robot's links (its URDF's meshes) for the figures."""
+        return RobotMeshes(self.urdf, Path(self.cell.folder) if self.cell.folder else None, self.gravity)
 
     def reduced_robot(self) -> Robot:
         return spatial_robot(self.urdf, self.gravity, locked=self.additional_joints, orientation=self.orientation)

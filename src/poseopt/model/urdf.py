@@ -84,6 +84,7 @@ class Cell:
     flange_rpy: Vec3 = (0.0, 0.0, 0.0)  # [rad] the flange frame in the flange link's
     source: str = "arm.urdf"  # for messages
     overrides: dict[str, Body] = field(default_factory=dict)  # link name -> its mass and inertia
+    folder: str = ""  # where the arm's mesh files are looked for (model/meshes.py): its URDF's folder
 
 
 def _xyz(v) -> str:
