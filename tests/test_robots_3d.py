@@ -240,14 +240,33 @@ def _arc(folder: Path, extra: str = "") -> poseopt.Scenario:
     return poseopt.load_scenario(folder / "arc.toml")
 
 
-def test_c_holds_the_tcp_and_the_tool_axis_at_its_collocation_points(tmp_path):
+@pytest.fixture(scope="module")
+def arc_c(tmp_path_factory):
+    """C on the arc, and the KKT systems of its inertia-corrected Newton steps (hess, jac, sigma,
+    diag_g, rhs as the real-time iterations pass them; every fifth)."""
+    from poseopt.solvers.kkt import BarrierKKT
+
+    scenario = _arc(tmp_path_factory.mktemp("arc_c"))
+    systems, step = [], BarrierKKT.step
+
+    def recorded(self, hess, jac, sigma, diag_g, rhs):
+        if self.inertia:
+            systems.append((self, tuple(np.array(a, copy=True) for a in (hess, jac, sigma, diag_g, rhs))))
+        return step(self, hess, jac, sigma, diag_g, rhs)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(BarrierKKT, "step", recorded)
+        result = poseopt.run(scenario, "mppo")
+    return scenario, result, systems[::5]
+
+
+def test_c_holds_the_tcp_and_the_tool_axis_at_its_collocation_points(arc_c):
     """C on the KR210: the 5-row servo constraint met at every row (the collocation points), every
     limit held, at rest at the end, and its steps mostly real-time iterations (their Newton steps
     need the inertia correction on this robot: without it every warm step fell back on IPOPT).
     (D's 3-D servo reference r(s) is tested against the numeric one in test_tool_path.py; a D run
     on the KR210 takes minutes, most of its steps IPOPT's.)"""
-    scenario = _arc(tmp_path)
-    result = poseopt.run(scenario, "mppo")
+    scenario, result, _ = arc_c
     summary, ev = result.summary(), result.evaluation
     assert summary["status"] == "ok" and summary["at_rest"]
     assert ev.max_error_m < 1e-7 and np.abs(ev.axis_error).max() < 1e-7  # [m], [rad] at the rows
@@ -257,6 +276,32 @@ def test_c_holds_the_tcp_and_the_tool_axis_at_its_collocation_points(tmp_path):
     )[0]
     assert np.abs(np.asarray(c)).max() < 1e-7  # the five rows themselves
     assert summary["solver_status"].get("RTI_Step", 0) > 0.5 * summary["steps"]
+
+
+def test_the_inertia_corrected_factors_count_the_kkt_matrixs_inertia_right(arc_c):
+    """On the KR210 the reduced Hessian of a warm step has one negative eigenvalue of ~-2e-6 (a6
+    spinning up at the horizon's end), which the smallest shift tried, INERTIA_MIN, removes. There
+    the factorisation (the equalities' diagonal INERTIA_DUAL_REG) must succeed and count the
+    matrix's inertia as a dense eigen-decomposition does, n positive and m negative (at the 1e-8
+    of the plain steps QDLDL met exact zero pivots there, and the shifts grew to 1e-3 ... 4e-2); and
+    the refined step is the Newton step of the shifted matrix without any regularisation."""
+    import qdldl
+
+    from poseopt.solvers.kkt import INERTIA_DUAL_REG, INERTIA_MIN, PRIMAL_REG
+
+    _, _, systems = arc_c
+    assert len(systems) >= 3
+    for kkt, (hess, jac, sigma, diag_g, rhs) in systems[:4]:
+        m = len(diag_g)
+        shifted = kkt.matrix(hess, jac, sigma + INERTIA_MIN, diag_g + INERTIA_DUAL_REG * kkt.equality)
+        negative = int(np.count_nonzero(qdldl.Solver(shifted, upper=True).factors()[1] < 0.0))
+        full = shifted.toarray() + shifted.toarray().T - np.diag(shifted.diagonal())
+        assert negative == int(np.count_nonzero(np.linalg.eigvalsh(full) < 0.0)) == m
+        kkt.inertia = True
+        solved = kkt.step(hess, jac, sigma, diag_g, rhs)
+        exact = kkt.matrix(hess, jac, sigma - PRIMAL_REG + kkt.last_delta, np.where(kkt.equality, 0.0, diag_g))
+        product = exact @ solved + exact.T @ solved - exact.diagonal() * solved
+        assert np.abs(product - rhs).max() <= 1e-9 * np.abs(rhs).max()
 
 
 def _ur10_urdf() -> Path:

@@ -101,7 +101,8 @@ def write_html_report(
 
         view = (
             "<h2>The motion in 3-D</h2><p>Drag to rotate, scroll to zoom, play or scrub the motion; the "
-            f"dotted lines are the flange paths.</p>{view_3d_html(results)}"
+            "dotted lines are the flange paths, the shaded bodies the links' shapes from the robot's URDF "
+            f"(click a legend entry to hide it).</p>{view_3d_html(results)}"
         )
     text = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>poseopt: {esc(scenario.name)}</title>

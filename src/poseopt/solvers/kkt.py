@@ -19,6 +19,8 @@ REFINED = 1e-10  # ... until its residual is within this of the right-hand side'
 INERTIA_FIRST = 1e-4  # the first primal shift of the inertia correction (IPOPT's first_hessian_perturbation)
 INERTIA_GROWTH = 8.0  # its growth per try (IPOPT's perturb_inc_fact)
 INERTIA_MAX = 1e20  # beyond it the step is IPOPT's (IPOPT's max_hessian_perturbation)
+INERTIA_DUAL_REG = 1e-5  # the equalities' diagonal in the factorisation while the inertia correction is on
+INERTIA_MIN = 3e-6  # the smallest shift tried once one was needed (IPOPT: min_hessian_perturbation, 1e-20)
 
 
 def kkt_pattern(nlp: HorizonNLP) -> tuple[sp.csc_matrix, dict[str, np.ndarray]]:
@@ -115,20 +117,43 @@ class BarrierKKT:
         block is shifted by delta_w I, from INERTIA_FIRST up by INERTIA_GROWTH until the inertia
         is right, as IPOPT does -- where the last factorisation needed a shift, a third of it is
         tried first (on the KR210 nearly every step needs one: 2.5 factorisations an iteration
-        from 0, 1.5 so).  (The planar reference's steps hardly ever diverge: its results are those
-        of the plain steps, which its C and D were measured and tested with; checking the inertia
+        from 0, 1.5 so, 1.15 with the two settings below).  (The planar reference's steps hardly
+        ever diverge: its results are those of the plain steps, which its C and D were measured
+        and tested with; checking the inertia
         at every step changed them by 0.02-0.1 % and made D stop short of the end of a path left
         at full feed.)  D's feed reward -lambda sd^2 makes its Hessian indefinite along the feed by
         design and a shift damps that very decision, so D's corrected steps are applied only once
         stationary to the rti module's CORRECTED_DUAL_TOL.
 
+        With the correction on, the equalities' diagonal in the factorisation is INERTIA_DUAL_REG
+        (1e-5; the refinement is against the matrix without it, so the step is still the Newton
+        step of the shifted matrix).  At DUAL_REG (1e-8) the pivot-free factors miscounted the
+        inertia on the KR210: a dense eigen-decomposition of warm steps' KKT matrices found one
+        negative eigenvalue too many -- the reduced Hessian's, -1.8e-6, along the rotation about
+        the tool axis spinning up towards the horizon's end (a6 at a constant q of the other
+        joints; its spin costs next to nothing) -- which a shift of ~2e-6 removes, while QDLDL
+        still counted one too many at shifts of 6e-4, or met exact zero pivots.  The shift then
+        grew to 1e-3 ... 4e-2 and damped every flat direction of the plan (the track's, a6's): 3 to
+        5 Newton steps a step on most of the path.  At 1e-5 (`python benchmarks/step_breakdown.py
+        --scenario kr210 --steps 700`): 482 of 668 applied steps with one Newton step (236 of 628),
+        the median step 52.7 ms (133.0), the energy of the 700 steps 9699.2 J (9700.2 J); at 1e-6
+        60.8 ms, at 1e-4 54.1 ms.  The shifts the correct counts then accept are ~2e-6 (the
+        median of the first 300 steps); the first try, a third of the last shift, is at least
+        INERTIA_MIN = 3e-6: below ~1e-6 the matrix is singular to rounding along that direction and
+        the counts go wrong, off by one or by thousands (the first 300 steps at the default horizon:
+        221 of 632 factorisations; 400 steps of a horizon of 33 intervals of 50 ms, where the shifts
+        had decayed to 1e-30: 359 of 1140; with the floor 65 of 475 and 54 of 795).
+
         A zero pivot (QDLDL raises; seen on sMPPO, where the one-sided rows' entries reach 1e8 and
         a 1e-8 regularisation is lost to rounding) is met as IPOPT meets a singular system: both
         diagonal blocks regularised more, by 1e-6, then 1e-4."""
+        dual_reg = INERTIA_DUAL_REG if self.inertia else 0.0
         for extra in (0.0, 1e-6, 1e-4):
-            delta = self.last_delta / 3.0 if self.inertia else 0.0
+            delta = max(self.last_delta / 3.0, INERTIA_MIN) if self.inertia and self.last_delta > 0.0 else 0.0
             while True:
-                kkt = self.matrix(hess, jac, sigma + extra + delta, diag_g + extra * self.equality, self._data)
+                kkt = self.matrix(
+                    hess, jac, sigma + extra + delta, diag_g + (extra + dual_reg) * self.equality, self._data
+                )
                 try:
                     if self.factor is None:
                         self.factor = qdldl.Solver(kkt, upper=True)
@@ -150,4 +175,4 @@ class BarrierKKT:
         return None
 
 
-__all__ = ["DUAL_REG", "PRIMAL_REG", "BarrierKKT", "kkt_pattern"]
+__all__ = ["DUAL_REG", "INERTIA_DUAL_REG", "INERTIA_MIN", "PRIMAL_REG", "BarrierKKT", "kkt_pattern"]
