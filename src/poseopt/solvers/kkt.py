@@ -119,11 +119,11 @@ class BarrierKKT:
         tried first (on the KR210 nearly every step needs one: 2.5 factorisations an iteration
         from 0, 1.5 so, 1.15 with the two settings below).  (The planar reference's steps hardly
         ever diverge: its results are those of the plain steps, which its C and D were measured
-        and tested with; checking the inertia
-        at every step changed them by 0.02-0.1 % and made D stop short of the end of a path left
-        at full feed.)  D's feed reward -lambda sd^2 makes its Hessian indefinite along the feed by
-        design and a shift damps that very decision, so D's corrected steps are applied only once
-        stationary to the rti module's CORRECTED_DUAL_TOL.
+        and tested with; checking the inertia at every step changed them by 0.02-0.1 % and made
+        D stop short of the end of a path left at full feed.)  D's feed reward -lambda sd^2 makes
+        its Hessian indefinite along the feed by design and a shift damps that very decision, so
+        D's corrected steps are applied only once stationary to the rti module's
+        CORRECTED_DUAL_TOL.
 
         With the correction on, the equalities' diagonal in the factorisation is INERTIA_DUAL_REG
         (1e-5; the refinement is against the matrix without it, so the step is still the Newton
