@@ -53,6 +53,7 @@ class BarrierKKT:
 
     def __init__(self, nlp: HorizonNLP, equality: np.ndarray) -> None:
         self.equality = equality  # the rows of g that are equalities (D = eps there)
+        self.equalities_only = bool(np.all(equality))  # C's NLP (D's has one-sided rows): see _factorise
         self.pattern, self.at = kkt_pattern(nlp)
         self._data = np.empty(self.pattern.nnz)
         self.factor: qdldl.Solver | None = None
@@ -142,14 +143,20 @@ class BarrierKKT:
         INERTIA_MIN = 3e-6: below ~1e-6 the matrix is singular to rounding along that direction and
         the counts go wrong, off by one or by thousands (the first 300 steps at the default horizon:
         221 of 632 factorisations; 400 steps of a horizon of 33 intervals of 50 ms, where the shifts
-        had decayed to 1e-30: 359 of 1140; with the floor 65 of 475 and 54 of 795).
+        had decayed to 1e-30: 359 of 1140; with the floor 65 of 475 and 54 of 795).  Both are
+        C's: on D's NLP (its one-sided rows s_j >= s_{j-1}, the feed reward indefinite by design)
+        the dual regularisation made more corrected steps fall back on IPOPT (the short planar
+        path done by 4 s: 47 of 73 against 25, and 0.8 % more energy, more than C's), so D keeps
+        IPOPT's plain scheme.
 
         A zero pivot (QDLDL raises; seen on sMPPO, where the one-sided rows' entries reach 1e8 and
         a 1e-8 regularisation is lost to rounding) is met as IPOPT meets a singular system: both
         diagonal blocks regularised more, by 1e-6, then 1e-4."""
-        dual_reg = INERTIA_DUAL_REG if self.inertia else 0.0
+        tuned = self.inertia and self.equalities_only  # (INERTIA_DUAL_REG and INERTIA_MIN: C's)
+        dual_reg = INERTIA_DUAL_REG if tuned else 0.0
+        least = INERTIA_MIN if tuned else 0.0
         for extra in (0.0, 1e-6, 1e-4):
-            delta = max(self.last_delta / 3.0, INERTIA_MIN) if self.inertia and self.last_delta > 0.0 else 0.0
+            delta = max(self.last_delta / 3.0, least) if self.inertia and self.last_delta > 0.0 else 0.0
             while True:
                 kkt = self.matrix(
                     hess, jac, sigma + extra + delta, diag_g + (extra + dual_reg) * self.equality, self._data
