@@ -19,7 +19,7 @@ REFINED = 1e-10  # ... until its residual is within this of the right-hand side'
 INERTIA_FIRST = 1e-4  # the first primal shift of the inertia correction (IPOPT's first_hessian_perturbation)
 INERTIA_GROWTH = 8.0  # its growth per try (IPOPT's perturb_inc_fact)
 INERTIA_MAX = 1e20  # beyond it the step is IPOPT's (IPOPT's max_hessian_perturbation)
-INERTIA_DUAL_REG = 1e-5  # the equalities' diagonal in the factorisation while the inertia correction is on
+INERTIA_DUAL_REG = 1e-6  # the equalities' diagonal in the factorisation while the inertia correction is on
 INERTIA_MIN = 3e-6  # the smallest shift tried once one was needed (IPOPT: min_hessian_perturbation, 1e-20)
 
 
@@ -118,7 +118,7 @@ class BarrierKKT:
         block is shifted by delta_w I, from INERTIA_FIRST up by INERTIA_GROWTH until the inertia
         is right, as IPOPT does -- where the last factorisation needed a shift, a third of it is
         tried first (on the KR210 nearly every step needs one: 2.5 factorisations an iteration
-        from 0, 1.5 so, 1.15 with the two settings below).  (The planar reference's steps hardly
+        from 0, 1.5 so, still ~1.5 with the two settings below).  (The planar reference's steps hardly
         ever diverge: its results are those of the plain steps, which its C and D were measured
         and tested with; checking the inertia at every step changed them by 0.02-0.1 % and made
         D stop short of the end of a path left at full feed.)  D's feed reward -lambda sd^2 makes
@@ -126,27 +126,27 @@ class BarrierKKT:
         D's corrected steps are applied only once stationary to the rti module's
         CORRECTED_DUAL_TOL.
 
-        With the correction on, the equalities' diagonal in the factorisation is INERTIA_DUAL_REG
-        (1e-5; the refinement is against the matrix without it, so the step is still the Newton
+        With the correction on, C's factorisation puts INERTIA_DUAL_REG (1e-6) on the equalities'
+        diagonal (the refinement is against the matrix without it, so the step is still the Newton
         step of the shifted matrix).  At DUAL_REG (1e-8) the pivot-free factors miscounted the
         inertia on the KR210: a dense eigen-decomposition of warm steps' KKT matrices found one
         negative eigenvalue too many -- the reduced Hessian's, -1.8e-6, along the rotation about
-        the tool axis spinning up towards the horizon's end (a6 at a constant q of the other
-        joints; its spin costs next to nothing) -- which a shift of ~2e-6 removes, while QDLDL
-        still counted one too many at shifts of 6e-4, or met exact zero pivots.  The shift then
-        grew to 1e-3 ... 4e-2 and damped every flat direction of the plan (the track's, a6's): 3 to
-        5 Newton steps a step on most of the path.  At 1e-5 (`python benchmarks/step_breakdown.py
-        --scenario kr210 --steps 700`): 482 of 668 applied steps with one Newton step (236 of 628),
-        the median step 52.7 ms (133.0), the energy of the 700 steps 9699.2 J (9700.2 J); at 1e-6
-        60.8 ms, at 1e-4 54.1 ms.  The shifts the correct counts then accept are ~2e-6 (the
-        median of the first 300 steps); the first try, a third of the last shift, is at least
-        INERTIA_MIN = 3e-6: below ~1e-6 the matrix is singular to rounding along that direction and
-        the counts go wrong, off by one or by thousands (the first 300 steps at the default horizon:
-        221 of 632 factorisations; 400 steps of a horizon of 33 intervals of 50 ms, where the shifts
-        had decayed to 1e-30: 359 of 1140; with the floor 65 of 475 and 54 of 795).  Both are
-        C's: on D's NLP (its one-sided rows s_j >= s_{j-1}, the feed reward indefinite by design)
-        the dual regularisation made more corrected steps fall back on IPOPT (the short planar
-        path done by 4 s: 47 of 73 against 25, and 0.8 % more energy, more than C's), so D keeps
+        the tool axis spinning up towards the horizon's end (a6 alone; its spin costs next to
+        nothing) -- which a shift of ~2e-6 removes, while QDLDL met exact zero pivots at shifts up
+        to 1e-4 or counted one negative pivot too many up to 6e-4.  The shift then grew to 1e-3 ...
+        4e-2 and damped every flat direction of the plan (the track's, a6's): 3 to 5 Newton steps
+        a step on most of the path.  `python benchmarks/step_breakdown.py --scenario kr210 --steps
+        700`, the median step: 133.0 ms at 1e-8, 60.8 ms at 1e-6, 52.7 at 1e-5, 54.1 at 1e-4; but at
+        1e-5 C on the short KR210 arc of the tests (10 intervals of 50 ms) fell back on IPOPT at 8
+        of 46 steps (1 at 1e-8, 1e-7 and 1e-6) and spent 2.9 % more, so 1e-6.  The first shift
+        tried, a third of the last one, is at least INERTIA_MIN = 3e-6: below ~1e-6 the matrix is
+        singular to rounding along that direction and the counts go wrong, off by one or by
+        thousands (the first 300 steps at the default horizon: 221 of 632 factorisations; on a
+        horizon of 33 intervals of 50 ms, where the shifts had decayed to 1e-30, 359 of 1140 in
+        400 steps; with the floor 65 of 475 and 54 of 795).  Both settings are C's: on D's NLP
+        (its one-sided rows s_j >= s_{j-1}, the feed reward indefinite by design) the dual
+        regularisation (1e-5) made more corrected steps fall back on IPOPT (the short planar path
+        done by 4 s: 47 of 73 against 25, and 0.8 % more energy, more than C's), so D keeps
         IPOPT's plain scheme.
 
         A zero pivot (QDLDL raises; seen on sMPPO, where the one-sided rows' entries reach 1e8 and
