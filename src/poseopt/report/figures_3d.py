@@ -59,6 +59,7 @@ def draw_shapes(ax, meshes: RobotMeshes, names: Sequence[str], q: np.ndarray, co
     triangles = [v[f] for v, f in meshes.world(tuple(names), q)]
     if triangles:
         solid = Poly3DCollection(np.concatenate(triangles), facecolors=color, linewidths=0.0, alpha=alpha, shade=True)
+        solid.set_rasterized(True)  # (a bitmap inside the SVG: thousands of triangles as vectors made it 4.5 MB)
         ax.add_collection3d(solid)
         return np.concatenate(triangles).reshape(-1, 3)
     return np.zeros((0, 3))
