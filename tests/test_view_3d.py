@@ -68,9 +68,8 @@ def test_the_view_is_self_contained_and_animates_the_robot_along_the_path(report
     assert len(steps) > 50 and float(steps[-1]["label"]) == pytest.approx(result.trajectory.t[-1], abs=0.05)
 
 
-@pytest.mark.skipif(shutil.which("chromium") is None, reason="needs a headless Chromium")
-def test_a_headless_browser_renders_the_view_offline(report, tmp_path):
-    _, page = report
+def _dom(page, tmp_path, budget_ms: int) -> str:
+    """The DOM a headless Chromium has built from ``page`` after ``budget_ms`` of virtual time."""
     done = subprocess.run(
         [
             "chromium",
@@ -78,7 +77,7 @@ def test_a_headless_browser_renders_the_view_offline(report, tmp_path):
             "--no-sandbox",
             "--disable-gpu",
             f"--user-data-dir={tmp_path / 'profile'}",
-            "--virtual-time-budget=8000",
+            f"--virtual-time-budget={budget_ms}",
             "--dump-dom",
             page.as_uri(),
         ],
@@ -86,7 +85,13 @@ def test_a_headless_browser_renders_the_view_offline(report, tmp_path):
         text=True,
         timeout=120,
     )
-    dom = done.stdout
+    return done.stdout
+
+
+@pytest.mark.skipif(shutil.which("chromium") is None, reason="needs a headless Chromium")
+def test_a_headless_browser_renders_the_view_offline(report, tmp_path):
+    _, page = report
+    dom = _dom(page, tmp_path, budget_ms=8000)
     view = dom[dom.index(f'id="{VIEW_ID}"') :]
     assert 'class="gl-container"' in view and "main-svg" in view  # plotly ran and drew the WebGL scene
     assert view.count('class="legendtoggle"') == 4  # one per trace
@@ -117,22 +122,7 @@ def test_the_links_shapes_move_with_the_robot_when_the_view_plays(report, tmp_pa
     end = result.trajectory.t[-1]
     probe = tmp_path / "probe.html"
     probe.write_text(page.read_text().replace("</body>", PROBE % (VIEW_ID, f"{end:.2f}") + "</body>"))
-    done = subprocess.run(
-        [
-            "chromium",
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            f"--user-data-dir={tmp_path / 'profile'}",
-            "--virtual-time-budget=10000",
-            "--dump-dom",
-            probe.as_uri(),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    found = re.search(r'<pre id="probe">([^<]*)</pre>', done.stdout)
+    found = re.search(r'<pre id="probe">([^<]*)</pre>', _dom(probe, tmp_path, budget_ms=10000))
     assert found, "the page did not play to its last frame"
     q, _ = result.trajectory.sample(np.array([end]))
     there, _ = result.scenario.cell.meshes.world(tuple(result.robot.names), q[0])[0]

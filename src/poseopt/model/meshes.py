@@ -111,6 +111,17 @@ def _geometry(element: ET.Element, folder: Path | None) -> tuple[np.ndarray, np.
     return vertices @ _rpy_matrix(rpy).T + xyz, faces
 
 
+def merge(parts: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """Meshes (vertices, faces) as one: the vertices stacked, each part's faces renumbered."""
+    offsets = np.cumsum([0] + [len(v) for v, _ in parts[:-1]])
+    return np.vstack([v for v, _ in parts]), np.vstack([f + o for (_, f), o in zip(parts, offsets)])
+
+
+def placed(shapes: tuple[LinkShape, ...], poses: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(vertices in the world, faces) of each shape at its link's pose (links, 3 or 4, 4)."""
+    return [(s.vertices @ T[:3, :3].T + T[:3, 3], s.faces) for s, T in zip(shapes, poses)]
+
+
 def link_shapes(urdf: str, folder: Path | None) -> tuple[tuple[LinkShape, ...], tuple[str, ...]]:
     """Every link's shape (module doc), and the links that have geometry that could not be read."""
     shapes, missing = [], []
@@ -127,10 +138,7 @@ def link_shapes(urdf: str, folder: Path | None) -> tuple[tuple[LinkShape, ...], 
         if not parts:
             missing.append(link.get("name"))
             continue
-        offsets = np.cumsum([0] + [len(v) for v, _ in parts[:-1]])
-        vertices = np.vstack([v for v, _ in parts])
-        faces = np.vstack([f + o for (_, f), o in zip(parts, offsets)])
-        shapes.append(LinkShape(link.get("name"), vertices, faces))
+        shapes.append(LinkShape(link.get("name"), *merge(parts)))
     total = sum(len(s.faces) for s in shapes)
     if total > MAX_FACES:  # thinned: a drawing, not a model
         k = math.ceil(total / MAX_FACES)
@@ -183,8 +191,7 @@ class RobotMeshes:
 
     def world(self, names: tuple[str, ...], q: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
         """(vertices in the world, faces) of every shaped link at one pose ``q`` (n,)."""
-        poses = self.poses(names, q)[0]
-        return [(s.vertices @ T[:3, :3].T + T[:3, 3], s.faces) for s, T in zip(self.shapes, poses)]
+        return placed(self.shapes, self.poses(names, q)[0])
 
 
-__all__ = ["MAX_FACES", "LinkShape", "RobotMeshes", "link_shapes", "resolve_mesh"]
+__all__ = ["MAX_FACES", "LinkShape", "RobotMeshes", "link_shapes", "merge", "placed", "resolve_mesh"]

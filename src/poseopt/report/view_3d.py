@@ -184,6 +184,7 @@ def _shapes(results: Sequence[Result], times: np.ndarray, first_trace: int) -> t
     rounding) and the links' poses at every frame."""
     import plotly.graph_objects as go
 
+    from poseopt.model.meshes import merge, placed
     from poseopt.report.figures_3d import robot_meshes
 
     out, traces = [], []
@@ -194,9 +195,7 @@ def _shapes(results: Sequence[Result], times: np.ndarray, first_trace: int) -> t
         tr = result.trajectory
         q, _ = tr.sample(np.clip(times, tr.t[0], tr.t[-1]))
         poses = meshes.poses(tuple(result.robot.names), q)[:, :, :3, :]  # (frames, links, 3, 4)
-        offsets = np.cumsum([0] + [len(s.vertices) for s in meshes.shapes[:-1]])
-        faces = np.vstack([s.faces + o for s, o in zip(meshes.shapes, offsets)])
-        start = np.vstack([s.vertices @ T[:3, :3].T + T[:3, 3] for s, T in zip(meshes.shapes, poses[0])])
+        start, faces = merge(placed(meshes.shapes, poses[0]))
         traces.append(
             go.Mesh3d(
                 x=start[:, 0],
