@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import csv
 import json
+import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -208,6 +210,20 @@ def test_same_scenario_gives_identical_files(short_scenario, tmp_path):
 def test_validate_reference(capsys):
     assert main(["validate", "paper"]) == 0
     assert "3-joint and 5-joint" in capsys.readouterr().out
+
+
+def test_a_reader_that_stops_reading_ends_the_command_quietly():
+    """``poseopt validate paper | head -1``: stdout's reader gone before the first line, the
+    command stops with SIGPIPE's exit code (141, as ``yes | head`` does) and no traceback."""
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # (every write to write_end now fails with EPIPE)
+    try:
+        done = subprocess.run(
+            [sys.executable, "-m", "poseopt", "validate", "paper"], stdout=write_end, stderr=subprocess.PIPE, text=True
+        )
+    finally:
+        os.close(write_end)
+    assert done.returncode == 128 + signal.SIGPIPE and done.stderr == ""
 
 
 def test_python_dash_m_is_the_command():

@@ -20,7 +20,7 @@ pin = pytest.importorskip("pinocchio")
 def test_the_kr210s_shapes_are_its_meshes_moved_with_its_links_as_pinocchio_places_them():
     scenario = poseopt.load_scenario("kr210")
     meshes = scenario.cell.meshes
-    assert [s.link for s in meshes.shapes] == ["base_link"] + [f"link_{i}" for i in range(1, 7)]
+    assert [s.link for s in meshes.shapes] == ["base_link"] + [f"link_{i}" for i in range(1, 7)] + ["spindle"]
     assert meshes.missing == ()  # (the visual COLLADA meshes give way to the collision STLs)
     assert all(len(s.faces) > 100 for s in meshes.shapes)
     names = tuple(scenario.robot.names)
@@ -39,11 +39,18 @@ def test_the_kr210s_shapes_are_its_meshes_moved_with_its_links_as_pinocchio_plac
             assert np.allclose(T[:3, :3], placed.rotation, atol=1e-12)
             assert np.allclose(T[:3, 3], placed.translation, atol=1e-12)
             assert np.allclose(T[3], [0.0, 0.0, 0.0, 1.0])
-    # a shape rides on its link: the last link's mesh stays beside the flange in every pose
+    # a shape rides on its link: the last arm link's mesh stays beside the flange in every pose,
+    # and the tool's reaches from the flange to the TCP, along the tool axis, the spindle's width
     for qi in q:
-        v, _ = meshes.world(names, qi)[-1]
-        flange = scenario.robot.point("flange", qi[None])[0]
-        assert np.linalg.norm(v - flange, axis=1).max() < 0.25  # [m] (link_6: a 0.2 m disc)
+        *_, (v6, _), (tool, _) = meshes.world(names, qi)
+        flange, tcp = (scenario.robot.point(frame, qi[None])[0] for frame in ("flange", "tcp"))
+        assert np.linalg.norm(v6 - flange, axis=1).max() < 0.25  # [m] (link_6: a 0.2 m disc)
+        axis = (tcp - flange) / np.linalg.norm(tcp - flange)
+        along = (tool - flange) @ axis
+        assert along.min() == pytest.approx(0.0, abs=1e-9) and along.max() == pytest.approx(0.35, abs=1e-9)
+        across = np.linalg.norm(tool - flange - np.outer(along, axis), axis=1)
+        assert across.max() == pytest.approx(0.1, abs=1e-9)  # sqrt(2 I_zz / m) of the 50 kg, 0.25 kg m^2 spindle
+        assert np.linalg.norm(tool[along > 0.3 + 1e-9] - tcp, axis=1).max() <= 0.05 + 1e-9  # the cutter
 
 
 def test_package_uris_resolve_below_the_urdfs_nearest_folder_that_has_them(tmp_path):

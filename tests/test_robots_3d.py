@@ -352,6 +352,11 @@ def test_an_arm_from_its_urdf_on_a_track_runs_too(tmp_path):
     assert back["robot"]["urdf"] == "ur10_robot.urdf" and (folder / "ur10_robot.urdf").is_file()
     again = poseopt.load_scenario(folder / "scenario.toml")  # the written scenario loads back
     assert again.robot.names == scenario.robot.names
+    # ... and finds the URDF's meshes (package://example-robot-data/...), which stay where they are
+    assert Path(back["robot"]["meshes"]) == _ur10_urdf().resolve().parent
+    shapes = [(s.link, len(s.faces)) for s in scenario.cell.meshes.shapes]
+    assert len(shapes) >= 7 and scenario.cell.meshes.missing == ()
+    assert [(s.link, len(s.faces)) for s in again.cell.meshes.shapes] == shapes and again.cell.meshes.missing == ()
     assert np.allclose(again.path.reference(np.linspace(0, 1, 5)), scenario.path.reference(np.linspace(0, 1, 5)))
     assert json.loads((folder / "summary.json").read_text())["max_axis_error_deg"] < 1e-5
 
@@ -366,6 +371,7 @@ def test_an_arm_from_its_urdf_on_a_track_runs_too(tmp_path):
         ('base = "kr210"\n[path]\nframe = { origin = [1, 2] }\n', "path.frame.origin: must be a list of 3 numbers"),
         ('base = "paper"\n[path]\nframe = { origin = [1, 2, 3] }\n', "path.frame: places a path for a 3-D robot"),
         ('base = "kr210"\n[robot.track]\nrange = [1.0, -1.0]\n', "robot.track.range: must be [lower, upper]"),
+        ('base = "kr210"\n[robot]\nmeshes = "."\n', "robot.meshes: unknown"),
     ],
 )
 def test_bad_3d_input_is_one_line_naming_the_field(tmp_path, toml, words):
@@ -376,6 +382,17 @@ def test_bad_3d_input_is_one_line_naming_the_field(tmp_path, toml, words):
     assert done.returncode == 2, done.stderr
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and words in lines[0] and "Traceback" not in done.stderr, done.stderr
+
+
+def test_a_meshes_folder_that_is_not_one_is_named(tmp_path):
+    (tmp_path / "arm.toml").write_text(
+        UR10.format(urdf=_ur10_urdf()).replace('flange = "tool0"', 'flange = "tool0"\nmeshes = "nowhere"')
+    )
+    done = subprocess.run(
+        [sys.executable, "-m", "poseopt", "validate", str(tmp_path / "arm.toml")], capture_output=True, text=True
+    )
+    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1
+    assert "robot.meshes: must name a folder" in done.stderr and "nowhere" in done.stderr
 
 
 def test_a_urdf_without_efforts_needs_them(tmp_path):

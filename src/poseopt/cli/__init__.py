@@ -8,6 +8,8 @@ Errors a user can cause print one line and exit with code 2, no traceback.
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import sys
 from pathlib import Path
 
@@ -190,6 +192,9 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print("poseopt: interrupted before anything was finished; nothing more written", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # its reader stopped reading (`poseopt validate paper | head -1`): quietly, as `yes` does
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # (no second error when Python flushes it)
+        return 128 + signal.SIGPIPE
 
 
 __all__ = ["main"]

@@ -4,6 +4,7 @@
 
     [robot]
     cell = "kr210"             # or: urdf = "my_arm.urdf" and flange = "tool0"
+    meshes = "."               # with urdf: the folder its mesh files are looked up below (default: the URDF's)
     stage = false              # the XYZ stage between flange and tool (the paper's hexapod in 3-D)
     gravity = 9.81             # [m/s^2] along -z
     flange_rpy = [0, 0, 0]     # [rad] the flange frame (z out of the flange) in the flange link's
@@ -56,7 +57,9 @@ def read_cell(robot: Table) -> CellSpec:
         except ET.ParseError as err:
             raise ScenarioError(source, "", f"malformed URDF (XML): {err}") from None
         flange = robot.string("flange", choices=tuple(links))
-        folder = str(Path(source).resolve().parent)
+        folder = robot.string("meshes", str(Path(source).resolve().parent))
+        if not Path(folder).is_dir():
+            robot.fail("meshes", f"must name a folder (where the URDF's mesh files are looked up), got {folder!r}")
         track_default, tool_default = None, None
         mount = robot.vector("mount", (0.0, 0.0, 0.0), n=3)
         mount_rpy = robot.vector("mount_rpy", (0.0, 0.0, 0.0), n=3, unit="rad")
@@ -152,6 +155,7 @@ def cell_data(spec: CellSpec, urdf_file: str | None = None) -> dict:
     out: dict = {"cell": spec.name} if spec.name else {"urdf": urdf_file or cell.source, "flange": cell.flange_link}
     if not spec.name:
         out.update({"mount": cell.mount, "mount_rpy": cell.mount_rpy, "flange_rpy": cell.flange_rpy})
+        out["meshes"] = cell.folder  # (the URDF's own folder: its copy beside a result has no meshes)
     out.update({"stage": cell.stage is not None, "gravity": spec.gravity, "efforts": dict(cell.efforts)})
     if cell.track is not None:
         lim = cell.track.limits

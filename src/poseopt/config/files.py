@@ -72,8 +72,10 @@ def load_chain(ref: str, seen: tuple[str, ...] = ()) -> tuple[dict, Origin]:
     except tomllib.TOMLDecodeError as err:
         raise ScenarioError(label, "", f"malformed TOML: {err}") from None
     robot_table = data.get("robot")
-    if isinstance(robot_table, dict) and folder is not None and isinstance(robot_table.get("urdf"), str):
-        robot_table["urdf"] = str(folder / robot_table["urdf"])  # a 3-D arm's URDF, relative to this file
+    if isinstance(robot_table, dict) and folder is not None:
+        for key in ("urdf", "meshes"):  # a 3-D arm's URDF and its meshes' folder, relative to this file
+            if isinstance(robot_table.get(key), str):
+                robot_table[key] = str(folder / robot_table[key])
     path_table = data.get("path")
     if isinstance(path_table, dict) and folder is not None:
         for source in PATH_SOURCES.values():

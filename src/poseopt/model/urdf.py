@@ -7,6 +7,8 @@ translational XYZ stage at the flange (the paper's hexapod in 3-D) and a tool wi
     link --(fixed)--> flange [--(fixed)--> stage_base --stage_x--> --stage_y--> --stage_z-->
     stage_platform] --(fixed)--> spindle --(fixed)--> tcp
 
+(the spindle link is given a shape to be drawn by, two cylinders: ``_tool_visuals``).
+
 (a fixed joint is named after its child link: ``tcp_fixed``; a link and a joint of one name are
 two frames of that name in Pinocchio).
 
@@ -18,6 +20,7 @@ enforces (a URDF often gives none, or 0); everything else of the arm is kept as 
 
 from __future__ import annotations
 
+import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 
@@ -26,6 +29,7 @@ import numpy as np
 from poseopt.errors import ScenarioError
 
 Vec3 = tuple[float, float, float]
+CUTTER_RADIUS = 0.01  # [m] the cutter as drawn (the tool's shape is for the figures only)
 
 
 @dataclass(frozen=True)
@@ -103,6 +107,27 @@ def _inertial(link: ET.Element, body: Body) -> None:
     ET.SubElement(inertial, "mass", value=repr(float(body.mass)))
     ixx, iyy, izz = (repr(float(i)) for i in body.inertia)
     ET.SubElement(inertial, "inertia", ixx=ixx, iyy=iyy, izz=izz, ixy="0", ixz="0", iyz="0")
+
+
+def _cylinder(link: ET.Element, radius: float, length: float, centre: Vec3) -> None:
+    visual = ET.SubElement(link, "visual")
+    ET.SubElement(visual, "origin", xyz=_xyz(centre), rpy="0 0 0")
+    ET.SubElement(ET.SubElement(visual, "geometry"), "cylinder", radius=repr(radius), length=repr(length))
+
+
+def _tool_visuals(link: ET.Element, tool: Tool) -> None:
+    """The tool's shape, for the figures only (its dynamics are ``tool.body``): the spindle as the
+    solid cylinder along the tool axis with the body's centre of mass and moment about that axis
+    (length 2 z_com, radius sqrt(2 I_zz / m)), and the cutter as a thin cylinder (CUTTER_RADIUS)
+    from the spindle's end to the TCP."""
+    body, (x, y, z) = tool.body, tool.body.com
+    end = 0.0
+    if body.mass > 0 and body.inertia[2] > 0 and z > 0:
+        end = 2.0 * z
+        _cylinder(link, math.sqrt(2.0 * body.inertia[2] / body.mass), end, (x, y, z))
+    tx, ty, tz = tool.tcp
+    if tz > end:
+        _cylinder(link, CUTTER_RADIUS, tz - end, (tx, ty, 0.5 * (tz + end)))
 
 
 def _joint(robot, name, kind, parent, child, xyz=(0, 0, 0), rpy=(0, 0, 0), axis=None, limits=None) -> None:
@@ -216,6 +241,7 @@ def compose_urdf(cell: Cell) -> str:
             parent = child
         carrier = parent
     _link(robot, "spindle", cell.tool.body)
+    _tool_visuals(robot.find("link[@name='spindle']"), cell.tool)
     _joint(robot, "spindle_fixed", "fixed", carrier, "spindle")
     _link(robot, "tcp")
     _joint(robot, "tcp_fixed", "fixed", "spindle", "tcp", xyz=cell.tool.tcp)
