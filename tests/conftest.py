@@ -89,3 +89,29 @@ def compared(tmp_path_factory) -> Compared:
         # two methods at a time, each in a process of its own (the side-by-side path)
         assert main(["compare", str(root / "short.toml"), "--out", str(root / "out"), "--jobs", "2"]) == 0
     return Compared(root, buffer.getvalue())
+
+
+KR210_ARC = """
+base = "kr210"
+[path]
+waypoints = "arc.csv"
+frame = {{ origin = [1.8, 2.2, 1.5], rpy = [1.5707963267948966, 0.0, 0.0] }}
+[timing]
+duration = 2.5
+ramp = 0.5
+[methods.mppo]
+horizon = 10
+h = 0.05
+degree = 3
+derivatives = "interpreted"
+{extra}
+"""
+
+
+def kr210_arc(folder: Path, extra: str = "") -> Scenario:
+    """A quarter circle of 0.1 m radius in the test plane, 2.5 s: a task C and D do in seconds."""
+    angles = np.linspace(0.0, np.pi / 2, 21)
+    rows = ["x,y,z"] + [f"{0.1 * np.sin(a):.9f},{0.1 * (1 - np.cos(a)):.9f},0" for a in angles]
+    (folder / "arc.csv").write_text("\n".join(rows) + "\n")
+    (folder / "arc.toml").write_text(KR210_ARC.format(extra=extra))
+    return poseopt.load_scenario(folder / "arc.toml")

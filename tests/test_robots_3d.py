@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import short_kr210
+from conftest import kr210_arc, short_kr210
 
 import poseopt
 from poseopt.report.files import write_result
@@ -214,39 +214,13 @@ def test_the_kr210_effort_limits_follow_from_their_rule():
         assert written[name] == pytest.approx(value, rel=2e-3), name
 
 
-ARC = """
-base = "kr210"
-[path]
-waypoints = "arc.csv"
-frame = {{ origin = [1.8, 2.2, 1.5], rpy = [1.5707963267948966, 0.0, 0.0] }}
-[timing]
-duration = 2.5
-ramp = 0.5
-[methods.mppo]
-horizon = 10
-h = 0.05
-degree = 3
-derivatives = "interpreted"
-{extra}
-"""
-
-
-def _arc(folder: Path, extra: str = "") -> poseopt.Scenario:
-    """A quarter circle of 0.1 m radius in the test plane, 2.5 s: a task C and D do in seconds."""
-    angles = np.linspace(0.0, np.pi / 2, 21)
-    rows = ["x,y,z"] + [f"{0.1 * np.sin(a):.9f},{0.1 * (1 - np.cos(a)):.9f},0" for a in angles]
-    (folder / "arc.csv").write_text("\n".join(rows) + "\n")
-    (folder / "arc.toml").write_text(ARC.format(extra=extra))
-    return poseopt.load_scenario(folder / "arc.toml")
-
-
 @pytest.fixture(scope="module")
 def arc_c(tmp_path_factory):
     """C on the arc, and the KKT systems of its inertia-corrected Newton steps (hess, jac, sigma,
     diag_g, rhs as the real-time iterations pass them; every fifth)."""
     from poseopt.solvers.kkt import BarrierKKT
 
-    scenario = _arc(tmp_path_factory.mktemp("arc_c"))
+    scenario = kr210_arc(tmp_path_factory.mktemp("arc_c"))
     systems, step = [], BarrierKKT.step
 
     def recorded(self, hess, jac, sigma, diag_g, rhs):
@@ -264,8 +238,8 @@ def test_c_holds_the_tcp_and_the_tool_axis_at_its_collocation_points(arc_c):
     """C on the KR210: the 5-row servo constraint met at every row (the collocation points), every
     limit held, at rest at the end, and its steps mostly real-time iterations (their Newton steps
     need the inertia correction on this robot: without it every warm step fell back on IPOPT).
-    (D's 3-D servo reference r(s) is tested against the numeric one in test_tool_path.py; a D run
-    on the KR210 takes minutes, most of its steps IPOPT's.)"""
+    (D on the KR210: tests/test_robots_3d_smppo.py; its 3-D servo reference r(s) is tested
+    against the numeric one in test_tool_path.py.)"""
     scenario, result, _ = arc_c
     summary, ev = result.summary(), result.evaluation
     assert summary["status"] == "ok" and summary["at_rest"]

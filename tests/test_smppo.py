@@ -204,8 +204,11 @@ def test_once_the_path_is_done_the_path_stays_at_its_end_before_the_end_time(sho
         _, lbx, ubx = task.step(x, 0.0, np.zeros(n + 1), None)
         assert task.done_from == pytest.approx(first * h)
         _path_bounds_after(nlp, task, lbx, ubx, first, length)
-        hi = nlp.unpack(ubx)[0]
-        assert np.all(hi[:5, -1, n : 2 * n] > 0.0) and np.all(hi[5, -1, n : 2 * n] == 0.0)  # joints: rest at 6 h
+        lo, hi = nlp.unpack(lbx)[0], nlp.unpack(ubx)[0]
+        assert np.all(hi[:5, -1, n : 2 * n] > scaled_module.REST_BOX)  # joints: at rest at 6 h (within the box)
+        assert np.all(hi[5, -1, n : 2 * n] == scaled_module.REST_BOX) and np.all(
+            lo[5, -1, n : 2 * n] == -hi[5, -1, n : 2 * n]
+        )
     task = scaled_module.ScaledTiming(nlp, short.path, short.smppo)  # not done: nothing fixed
     task.step(np.concatenate([q, np.zeros(n), [length - 2 * scaled_module.END_TOL, 1e-5]]), 0.0, np.zeros(n + 1), None)
     assert task.done_from is None and not task._path_done(0.0).any()
