@@ -358,15 +358,19 @@ def test_bad_3d_input_is_one_line_naming_the_field(tmp_path, toml, words):
     assert len(lines) == 1 and words in lines[0] and "Traceback" not in done.stderr, done.stderr
 
 
-def test_a_meshes_folder_that_is_not_one_is_named(tmp_path):
-    (tmp_path / "arm.toml").write_text(
-        UR10.format(urdf=_ur10_urdf()).replace('flange = "tool0"', 'flange = "tool0"\nmeshes = "nowhere"')
-    )
+def test_a_meshes_folder_without_the_meshes_is_said_not_refused(tmp_path):
+    """``[robot] meshes`` naming a folder without the URDF's meshes (a result's scenario.toml on
+    another machine names the original URDF's folder): the scenario still validates and runs, and
+    ``validate`` says which links are drawn as the stick figure."""
+    toml = UR10.format(urdf=_ur10_urdf()).replace('flange = "tool0"', 'flange = "tool0"\nmeshes = "nowhere"')
+    (tmp_path / "arm.toml").write_text(toml)
     done = subprocess.run(
         [sys.executable, "-m", "poseopt", "validate", str(tmp_path / "arm.toml")], capture_output=True, text=True
     )
-    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1
-    assert "robot.meshes: must name a folder" in done.stderr and "nowhere" in done.stderr
+    assert done.returncode == 0, done.stderr
+    drawn = [line for line in done.stdout.splitlines() if line.strip().startswith("drawn:")]
+    assert len(drawn) == 1 and "7 not found below" in drawn[0] and str(tmp_path / "nowhere") in drawn[0]
+    assert "shoulder_link" in drawn[0] and "stick figure" in drawn[0]  # (the tool's cylinders are drawn)
 
 
 def test_a_urdf_without_efforts_needs_them(tmp_path):

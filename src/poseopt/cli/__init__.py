@@ -170,6 +170,11 @@ def _validate(args: argparse.Namespace) -> int:
         print(
             f"  task: the TCP on the path and the tool axis along it, {free} ({scenario.robot.servo_rows} constraints)"
         )
+        meshes, folder = scenario.cell.meshes, scenario.cell.cell.folder
+        drawn = f"  drawn: {len(meshes.shapes)} links with their shapes from the URDF"
+        if meshes.missing:
+            drawn += f"; {len(meshes.missing)} not found below {folder} ({', '.join(meshes.missing)}): stick figure"
+        print(drawn)
     print(f"  every path point within reach of the {joints} robot")
     return 0
 

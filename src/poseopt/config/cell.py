@@ -57,9 +57,9 @@ def read_cell(robot: Table) -> CellSpec:
         except ET.ParseError as err:
             raise ScenarioError(source, "", f"malformed URDF (XML): {err}") from None
         flange = robot.string("flange", choices=tuple(links))
+        # (a folder that is not there is no error: a result's scenario.toml names the original URDF's
+        # folder, which another machine lacks; `validate` says how many links' shapes were found)
         folder = robot.string("meshes", str(Path(source).resolve().parent))
-        if not Path(folder).is_dir():
-            robot.fail("meshes", f"must name a folder (where the URDF's mesh files are looked up), got {folder!r}")
         track_default, tool_default = None, None
         mount = robot.vector("mount", (0.0, 0.0, 0.0), n=3)
         mount_rpy = robot.vector("mount_rpy", (0.0, 0.0, 0.0), n=3, unit="rad")
