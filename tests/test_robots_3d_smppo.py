@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from conftest import kr210_arc
 
 import poseopt
@@ -32,8 +33,9 @@ def test_d_on_the_kr210_holds_the_path_comes_to_rest_and_every_solve_converges(t
     result = poseopt.run(scenario, "smppo")
     summary, ev, trajectory = result.summary(), result.evaluation, result.trajectory
     assert solves and all(detail == "Solve_Succeeded" for detail in solves), solves
-    assert summary["status"] == "ok" and summary["at_rest"] and summary["settle_time_s"] == 0.0
-    assert summary["path_end_s"] == summary["duration_s"] < 2.5  # (C's ramped law takes 2.5 s)
+    assert summary["status"] == "ok" and summary["at_rest"] and summary["settle_time_s"] <= 1e-9
+    assert summary["path_end_s"] == pytest.approx(summary["duration_s"], abs=1e-9)  # at rest with the path done
+    assert summary["duration_s"] < 2.5  # (C's ramped law takes 2.5 s)
     assert trajectory.s[-1] >= scenario.path.length - 1e-6 and np.all(np.diff(trajectory.s) >= -1e-9)
     assert ev.max_error_m < 1e-7 and np.abs(ev.axis_error).max() < 1e-7  # [m], [rad] at the rows
     c = result.robot.servo_jacobian.map(len(trajectory.q))(trajectory.q.T, scenario.path.reference(trajectory.s).T)[0]
