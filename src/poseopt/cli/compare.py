@@ -134,8 +134,8 @@ def _compare_side_by_side(
             result = read_result(folder, scenario, method, finished_only=False)
             if result is None:
                 print(
-                    f"poseopt: error: {method}: its result in {folder} could not be read back (was the scenario "
-                    "changed while it ran?)",
+                    f"poseopt: error: {method}: its result in {folder} could not be read back (was the scenario or "
+                    "poseopt changed while it ran?)",
                     file=sys.stderr,
                 )
                 code = code or 1
