@@ -95,10 +95,11 @@ def _xyz(v) -> str:
     return " ".join(repr(float(x)) for x in v)
 
 
-def _link(robot: ET.Element, name: str, body: Body | None = None) -> None:
+def _link(robot: ET.Element, name: str, body: Body | None = None) -> ET.Element:
     link = ET.SubElement(robot, "link", name=name)
     if body is not None and body.mass > 0:
         _inertial(link, body)
+    return link
 
 
 def _inertial(link: ET.Element, body: Body) -> None:
@@ -240,8 +241,7 @@ def compose_urdf(cell: Cell) -> str:
             )
             parent = child
         carrier = parent
-    _link(robot, "spindle", cell.tool.body)
-    _tool_visuals(robot.find("link[@name='spindle']"), cell.tool)
+    _tool_visuals(_link(robot, "spindle", cell.tool.body), cell.tool)
     _joint(robot, "spindle_fixed", "fixed", carrier, "spindle")
     _link(robot, "tcp")
     _joint(robot, "tcp_fixed", "fixed", "spindle", "tcp", xyz=cell.tool.tcp)

@@ -78,7 +78,15 @@ PUSH_AFTER = 0.5  # [s] a feed below STALL_FEED this long short of the end: the 
 PUSH_FEED = 0.02  # [m/s] ... at this feed at least (``ScaledTiming._push``)
 STALL_FEED = 1e-3  # [m/s] a feed below this for stall_time seconds, short of the end, is a stall
 LAW_SLACK = 1e-4  # [m] finish = "duration" under the program's feed: D at most this far behind the feed law
-REST_BOX = 5e-7  # [rad/s], [m/s] |qd| at rest from the end time on (ScaledTiming._rest_within_box)
+# [rad/s], [m/s] |qd| at rest from the end time on, within the loop's REST_SPEED (a run that ends
+# in it is at rest), not qd = 0: IPOPT removes variables fixed by their bounds, and on the KR210
+# D's NLPs with every joint's qd fixed at a boundary (the end time at the horizon's end, s = L and
+# sd = 0 there too, which stay fixed: the step is the end phase's, IPOPT's) stopped at the
+# iteration limit or with "Error_In_Step_Computation" after 200-3000 iterations under every
+# option tried (monotone barrier, no scaling, fixed variables relaxed or made constraints, the
+# constraint block regularised or not); one joint's qd freed: still failed; all freed: 22
+# iterations; with the box 31 (at rest within 2.4e-7)
+REST_BOX = 5e-7
 MIN_TRAVEL = 0.05  # [m] the loss per metre so far counts from this much path on
 
 
@@ -165,7 +173,7 @@ class ScaledTiming:
             home=self.end_pose,
             return_time=self._return_time(t0),
         )
-        lbx, ubx = self._rest_within_box(*nlp.bounds(t0, rest_from, self.end_pose))
+        lbx, ubx = nlp.bounds(t0, rest_from, self.end_pose, rest_box=REST_BOX)
         if self.program_feed is not None:
             ubx = self._below_program_feed(ubx, x, plan, t0)
         if self.rest_from is not None or self.done_from is not None:
@@ -175,30 +183,6 @@ class ScaledTiming:
         if self.deadline is not None:
             lbx = self._on_time(lbx, ubx, t0)
         return p, lbx, ubx
-
-    def _rest_within_box(self, lbx: np.ndarray, ubx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The joints' rest at the interval boundaries from the end time on (``bounds``: qd = 0) as
-        |qd| <= REST_BOX instead: IPOPT removes a variable fixed by its bounds, and on the KR210 D's
-        NLPs with every joint's qd fixed at a boundary (the end time at the horizon's end, s = L and
-        sd = 0 there too) stopped at the iteration limit or with "Error_In_Step_Computation" after
-        200-3000 iterations, under every option tried (monotone barrier, no scaling, fixed variables
-        relaxed or made constraints, the constraint block regularised or not); with one joint's qd
-        freed they still failed, with all freed they converged in 22 iterations, and with the box in
-        31 (at rest within 2.4e-7).  The box is within the loop's REST_SPEED, so a run that ends in
-        it is at rest.  (sd stays fixed at 0 with s = L: the step is still the end phase's, IPOPT's.)"""
-        nlp, n = self.nlp, self.nlp.n
-        qd = (
-            np.arange(nlp.N)[:, None, None] * nlp.per_interval
-            + np.arange(nlp.d)[None, :, None] * nlp.nx
-            + n
-            + np.arange(n)[None, None, :]
-        ).ravel()
-        rest = qd[(lbx[qd] == 0.0) & (ubx[qd] == 0.0)]
-        if not len(rest):
-            return lbx, ubx
-        lbx, ubx = lbx.copy(), ubx.copy()
-        lbx[rest], ubx[rest] = -REST_BOX, REST_BOX
-        return lbx, ubx
 
     @property
     def _keeps_up_with_the_law(self) -> bool:
