@@ -5,8 +5,9 @@ usage: python benchmarks/kkt_factorisation.py [--scenario kr210] [--steps 20] [-
 Runs C's receding-horizon loop (real-time iterations, the default) for the first STEPS steps of
 the scenario, keeps the KKT systems its inertia-corrected Newton steps factorised (or, where the
 correction never switched on, its plain ones), and on the last of them times, in CPU time
-(median of REPEAT), a factorisation by: QDLDL with the fixed AMD ordering (what the real-time
-iterations use, ``solvers/kkt.py``); SciPy's SuperLU on the same AMD-ordered matrix in symmetric
+(median of REPEAT), a factorisation by: QDLDL in METIS's nested-dissection order (what C's
+real-time iterations use, ``solvers/ldl.py``); QDLDL by the qdldl binding, which orders by AMD
+(what they used before, and D's still do); SciPy's SuperLU on the same AMD-ordered matrix in symmetric
 mode (no row pivoting: U's diagonal is then LDL''s D, so it counts the inertia too); and, if
 ``pypardiso`` is installed (MKL; poseopt does not depend on it), MKL PARDISO for symmetric
 indefinite matrices with its analysis done once.  Each line gives the negative pivots counted
@@ -28,6 +29,7 @@ from solver_configs import setup
 from poseopt.mpc.loop import run_receding
 from poseopt.solvers.ipopt import IpoptSolver
 from poseopt.solvers.kkt import INERTIA_DUAL_REG, BarrierKKT
+from poseopt.solvers.ldl import OrderedLDL
 from poseopt.solvers.rti import RealTimeIteration
 
 
@@ -52,10 +54,12 @@ def main() -> None:
     systems, step = [], BarrierKKT.step
 
     def recorded(kkt, hess, jac, sigma, diag_g, rhs):
-        systems.append(
-            (kkt.inertia, kkt.last_delta, *(np.array(a, copy=True) for a in (hess, jac, sigma, diag_g, rhs)))
-        )
-        return step(kkt, hess, jac, sigma, diag_g, rhs)
+        inertia = kkt.inertia
+        out = step(kkt, hess, jac, sigma, diag_g, rhs)
+        if out is not None:  # (with the shift the step's factorisation was accepted with)
+            delta = kkt.last_delta if inertia else 0.0
+            systems.append((inertia, delta, *(np.array(a, copy=True) for a in (hess, jac, sigma, diag_g, rhs))))
+        return out
 
     BarrierKKT.step = recorded
     run_receding(nlp, solver, task, x0, label="mppo")
@@ -78,10 +82,25 @@ def main() -> None:
         residual = np.linalg.norm(full @ x - rhs) / np.linalg.norm(rhs)
         print(f"  {name:<34} {ms:7.1f} ms   negative pivots {negative} (m = {m})   residual {residual:.1e}{extra}")
 
-    factor = qdldl.Solver(upper, upper=True)
-    ms = _cpu_ms(lambda: factor.update(upper, upper=True), args.repeat)
-    _, d, perm = factor.factors()
-    report("QDLDL (AMD once)", ms, int(np.count_nonzero(d < 0)), factor.solve(rhs))
+    ordered = OrderedLDL(upper)
+    ordered.factorise(upper.data)
+    ms = _cpu_ms(lambda: ordered.factorise(upper.data), args.repeat)
+    extra = f"   L: {ordered.factor_nonzeros} nonzeros"
+    report("QDLDL, nested dissection (once)", ms, ordered.negative_pivots, ordered.solve(rhs), extra)
+
+    try:
+        factor = qdldl.Solver(upper, upper=True)
+    except RuntimeError as error:  # (a zero pivot in its order)
+        print(f"  {'QDLDL binding (AMD once)':<34} failed: {error}")
+        n_rows = upper.shape[0]  # (its AMD order, from a diagonally dominant matrix of the pattern)
+        diagonal = np.repeat(np.arange(n_rows), np.diff(upper.indptr)) == upper.indices
+        dominant = sp.csc_matrix((np.where(diagonal, n_rows + 1.0, 1.0), upper.indices, upper.indptr))
+        perm = qdldl.Solver(dominant, upper=True).factors()[2]
+    else:
+        ms = _cpu_ms(lambda: factor.update(upper, upper=True), args.repeat)
+        lower, d, perm = factor.factors()
+        extra = f"   L: {lower.nnz} nonzeros"
+        report("QDLDL binding (AMD once)", ms, int(np.count_nonzero(d < 0)), factor.solve(rhs), extra)
 
     ordered = full[perm][:, perm].tocsc()
     options = {"permc_spec": "NATURAL", "diag_pivot_thresh": 0.0, "options": {"SymmetricMode": True}}

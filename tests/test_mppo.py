@@ -17,7 +17,7 @@ from poseopt.mpc.guesses import holding_torques
 from poseopt.mpc.loop import choose_end_phase_plan, run_receding
 from poseopt.ocp import compiled as compiled_module
 from poseopt.ocp.collocation import Collocation
-from poseopt.ocp.horizon_nlp import COST_SCALE
+from poseopt.ocp.horizon_nlp import COST_SCALE, held_at_rest
 from poseopt.ocp.transcription import build_horizon_nlp
 from poseopt.solvers.base import SolveStatus
 from poseopt.solvers.ipopt import IpoptSolver
@@ -665,12 +665,12 @@ def test_the_end_phase_starts_from_the_warm_or_a_cold_plan_by_their_costs(short,
     solver = _Recording(nlp)
     q0 = start_pose(short, short.robot)
     run = run_receding(nlp, solver, FixedTiming(nlp, short.path, short.timing), np.concatenate([q0, np.zeros(nlp.n)]))
-    first = next(i for i, ((_, lbx, ubx, warm), _) in enumerate(solver.solves) if warm and np.any(lbx == ubx))
+    first = next(i for i, ((_, lbx, ubx, warm), _) in enumerate(solver.solves) if warm and held_at_rest(lbx, ubx))
     (p, lbx, ubx, _), warm_sol = solver.solves[first]
     record = run.stats.end_phase_start
     step = round(record["t_s"] / settings.h)
     _, before_lbx, before_ubx, _ = solver.solves[first - 1][0]
-    assert not np.any(before_lbx == before_ubx)  # (the step before: no rest required yet)
+    assert not held_at_rest(before_lbx, before_ubx)  # (the step before: no rest required yet)
     applied = run.states[step][1:]
     cost = ca.Function("f", [nlp.x, nlp.p], [nlp.f])
     assert warm_sol.success
@@ -695,7 +695,9 @@ def test_end_phase_follow_applies_its_plan_which_every_later_step_would_accept(s
     parameters and bounds, as the task gives them) is met by the rest of the plan followed by rest
     in its end pose, to the solver's tolerance: re-solving adds nothing the task asks for (only
     intervals after the required rest); and the energy spent is no more than that of the run that
-    re-solves every step (which weighs the end pose's holding more than the task does)."""
+    re-solves every step (which weighs the end pose's holding more than the task does), to 0.02 %
+    (measured: 0.012 % more, where each re-solve's rest at the interval ends may drift within
+    REST_BOX; 0.004 % less with qd = 0 there)."""
     settings = dataclasses.replace(short.mppo, end_phase="follow")
     nlp = build_horizon_nlp(short.robot, short.drives, settings)
     solver = _Recording(nlp)
@@ -704,7 +706,7 @@ def test_end_phase_follow_applies_its_plan_which_every_later_step_would_accept(s
     task = FixedTiming(nlp, short.path, short.timing)
     run = run_receding(nlp, solver, task, x0)
     step = round(run.stats.end_phase_start["t_s"] / settings.h)
-    end_solves = [(p, sol) for (p, lbx, ubx, _), sol in solver.solves if np.any(lbx == ubx)]
+    end_solves = [(p, sol) for (p, lbx, ubx, _), sol in solver.solves if held_at_rest(lbx, ubx)]
     assert len({p[: nlp.nx].tobytes() for p, _ in end_solves}) == 1  # all at the end phase's first step
     plan = end_solves[0 if run.stats.end_phase_start["kept"] == "warm" else 1][1]
     xs, us = nlp.unpack(plan.x)
@@ -736,4 +738,4 @@ def test_end_phase_follow_applies_its_plan_which_every_later_step_would_accept(s
             short.robot.potential_energy(r.states[-1][-1, : nlp.n]) - short.robot.potential_energy(q0)
         )
 
-    assert spent(run) <= spent(resolved) + 1e-3
+    assert spent(run) <= spent(resolved) * (1.0 + 2e-4)  # (each re-solve's rest may drift within REST_BOX)

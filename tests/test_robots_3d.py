@@ -216,16 +216,15 @@ def test_the_kr210_effort_limits_follow_from_their_rule():
 
 @pytest.fixture(scope="module")
 def arc_c(tmp_path_factory):
-    """C on the arc, and the KKT systems of its inertia-corrected Newton steps (hess, jac, sigma,
-    diag_g, rhs as the real-time iterations pass them; every fifth)."""
+    """C on the arc, and the KKT systems of its Newton steps (hess, jac, sigma, diag_g, rhs as the
+    real-time iterations pass them; every fifth)."""
     from poseopt.solvers.kkt import BarrierKKT
 
     scenario = kr210_arc(tmp_path_factory.mktemp("arc_c"))
     systems, step = [], BarrierKKT.step
 
     def recorded(self, hess, jac, sigma, diag_g, rhs):
-        if self.inertia:
-            systems.append((self, tuple(np.array(a, copy=True) for a in (hess, jac, sigma, diag_g, rhs))))
+        systems.append((self, tuple(np.array(a, copy=True) for a in (hess, jac, sigma, diag_g, rhs))))
         return step(self, hess, jac, sigma, diag_g, rhs)
 
     with pytest.MonkeyPatch.context() as patch:
@@ -259,8 +258,6 @@ def test_the_inertia_corrected_factors_count_the_kkt_matrixs_inertia_right(arc_c
     matrix's inertia as a dense eigen-decomposition does, n positive and m negative (at the 1e-8
     of the plain steps QDLDL met exact zero pivots there, and the shifts grew to 1e-3 ... 4e-2); and
     the refined step is the Newton step of the shifted matrix without any regularisation."""
-    import qdldl
-
     from poseopt.solvers.kkt import INERTIA_DUAL_REG, INERTIA_MIN, PRIMAL_REG
 
     _, _, systems = arc_c
@@ -268,7 +265,8 @@ def test_the_inertia_corrected_factors_count_the_kkt_matrixs_inertia_right(arc_c
     for kkt, (hess, jac, sigma, diag_g, rhs) in systems[:4]:
         m = len(diag_g)
         shifted = kkt.matrix(hess, jac, sigma + INERTIA_MIN, diag_g + INERTIA_DUAL_REG * kkt.equality)
-        negative = int(np.count_nonzero(qdldl.Solver(shifted, upper=True).factors()[1] < 0.0))
+        assert kkt.factor.factorise(shifted.data)  # (the nested-dissection order the steps use)
+        negative = kkt.factor.negative_pivots
         full = shifted.toarray() + shifted.toarray().T - np.diag(shifted.diagonal())
         assert negative == int(np.count_nonzero(np.linalg.eigvalsh(full) < 0.0)) == m
         kkt.inertia = True

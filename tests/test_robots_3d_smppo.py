@@ -8,7 +8,7 @@ from conftest import kr210_arc
 
 import poseopt
 from poseopt.mpc.loop import REST_SPEED
-from poseopt.mpc.scaled_timing import REST_BOX
+from poseopt.ocp.horizon_nlp import REST_BOX
 from poseopt.solvers.ipopt import IpoptSolver
 
 

@@ -14,7 +14,7 @@ import poseopt
 from poseopt.cli import main
 from poseopt.feasibility import start_pose
 from poseopt.ik.common import IKTerms
-from poseopt.ocp.horizon_nlp import COST_SCALE
+from poseopt.ocp.horizon_nlp import COST_SCALE, REST_BOX
 from poseopt.ocp.transcription import build_horizon_nlp
 from poseopt.solvers.rti import RTI_STATUS
 
@@ -205,10 +205,8 @@ def test_once_the_path_is_done_the_path_stays_at_its_end_before_the_end_time(sho
         assert task.done_from == pytest.approx(first * h)
         _path_bounds_after(nlp, task, lbx, ubx, first, length)
         lo, hi = nlp.unpack(lbx)[0], nlp.unpack(ubx)[0]
-        assert np.all(hi[:5, -1, n : 2 * n] > scaled_module.REST_BOX)  # joints: at rest at 6 h (within the box)
-        assert np.all(hi[5, -1, n : 2 * n] == scaled_module.REST_BOX) and np.all(
-            lo[5, -1, n : 2 * n] == -hi[5, -1, n : 2 * n]
-        )
+        assert np.all(hi[:5, -1, n : 2 * n] > REST_BOX)  # joints: at rest at 6 h (within the box)
+        assert np.all(hi[5, -1, n : 2 * n] == REST_BOX) and np.all(lo[5, -1, n : 2 * n] == -hi[5, -1, n : 2 * n])
     task = scaled_module.ScaledTiming(nlp, short.path, short.smppo)  # not done: nothing fixed
     task.step(np.concatenate([q, np.zeros(n), [length - 2 * scaled_module.END_TOL, 1e-5]]), 0.0, np.zeros(n + 1), None)
     assert task.done_from is None and not task._path_done(0.0).any()

@@ -78,15 +78,6 @@ PUSH_AFTER = 0.5  # [s] a feed below STALL_FEED this long short of the end: the 
 PUSH_FEED = 0.02  # [m/s] ... at this feed at least (``ScaledTiming._push``)
 STALL_FEED = 1e-3  # [m/s] a feed below this for stall_time seconds, short of the end, is a stall
 LAW_SLACK = 1e-4  # [m] finish = "duration" under the program's feed: D at most this far behind the feed law
-# [rad/s], [m/s] |qd| at rest from the end time on, within the loop's REST_SPEED (a run that ends
-# in it is at rest), not qd = 0: IPOPT removes variables fixed by their bounds, and on the KR210
-# D's NLPs with every joint's qd fixed at a boundary (the end time at the horizon's end, s = L and
-# sd = 0 there too, which stay fixed: the step is the end phase's, IPOPT's) stopped at the
-# iteration limit or with "Error_In_Step_Computation" after 200-3000 iterations under every
-# option tried (monotone barrier, no scaling, fixed variables relaxed or made constraints, the
-# constraint block regularised or not); one joint's qd freed: still failed; all freed: 22
-# iterations; with the box 31 (at rest within 2.4e-7)
-REST_BOX = 5e-7
 MIN_TRAVEL = 0.05  # [m] the loss per metre so far counts from this much path on
 
 
@@ -173,7 +164,7 @@ class ScaledTiming:
             home=self.end_pose,
             return_time=self._return_time(t0),
         )
-        lbx, ubx = nlp.bounds(t0, rest_from, self.end_pose, rest_box=REST_BOX)
+        lbx, ubx = nlp.bounds(t0, rest_from, self.end_pose)
         if self.program_feed is not None:
             ubx = self._below_program_feed(ubx, x, plan, t0)
         if self.rest_from is not None or self.done_from is not None:

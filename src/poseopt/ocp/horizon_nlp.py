@@ -27,6 +27,22 @@ KEEP_END = 2  # shift = "insert": the horizon's last intervals that stay at its 
 SERVO_SCALE = 1e3  # servo residuals in mm: IPOPT's tolerance then means micrometres
 COST_SCALE = 1e-2  # [1/J]: the horizon's energy (tens to hundreds of J) to order one
 PATH_ACCEL_SCALE = 1.0  # [m/s^2] sMPPO: the path acceleration sdd in the NLP is sdd / this
+# [rad/s], [m/s] |qd| at the rest required from the end time on (C's and D's), within the loop's
+# REST_SPEED (a run that ends in it is at rest), not qd = 0: IPOPT removes variables fixed by
+# their bounds, and on the KR210 D's NLPs with every joint's qd fixed at a boundary (the end time
+# at the horizon's end, s = L and sd = 0 there too, which stay fixed: the step is the end phase's,
+# IPOPT's) stopped at the iteration limit or with "Error_In_Step_Computation" after 200-3000
+# iterations under every option tried (monotone barrier, no scaling, fixed variables relaxed or
+# made constraints, the constraint block regularised or not); one joint's qd freed: still failed;
+# all freed: 22 iterations; with the box 31 (at rest within 2.4e-7).  C's failed so too (its end
+# phase on the tests' KR210 arc: 400 warm, then 3000 cold iterations, 170 s, before one converged)
+REST_BOX = 5e-7
+
+
+def held_at_rest(lbx: np.ndarray, ubx: np.ndarray) -> bool:
+    """Whether these bounds require rest somewhere (the end phase): a variable fixed by its bounds
+    or held to the rest box (see REST_BOX)."""
+    return bool(np.any(ubx - lbx <= 2.0 * REST_BOX))
 
 
 @dataclass
@@ -287,7 +303,7 @@ class HorizonNLP:
         return (t0 + np.arange(self.N) * self.settings.h >= time - 1e-12).astype(float)
 
     def bounds(
-        self, t0: float, rest_from: float, end_pose: np.ndarray | None = None, rest_box: float = 0.0
+        self, t0: float, rest_from: float, end_pose: np.ndarray | None = None, rest_box: float = REST_BOX
     ) -> tuple[np.ndarray, np.ndarray]:
         """lbx, ubx: joint ranges, speeds and efforts; at interval ends later than ``rest_from`` the
         joints at rest, qd = 0 or with ``rest_box`` |qd| <= rest_box (sd = 0 either way), and there
@@ -320,4 +336,4 @@ class HorizonNLP:
         return self.pack(lo_x, lo_u), self.pack(hi_x, hi_u)
 
 
-__all__ = ["COST_SCALE", "KEEP_END", "PATH_ACCEL_SCALE", "SERVO_SCALE", "HorizonNLP"]
+__all__ = ["COST_SCALE", "KEEP_END", "PATH_ACCEL_SCALE", "SERVO_SCALE", "REST_BOX", "HorizonNLP", "held_at_rest"]

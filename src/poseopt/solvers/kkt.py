@@ -1,16 +1,17 @@
 """The barrier KKT system of the real-time iterations (:mod:`poseopt.solvers.rti`) in one fixed
 sparsity pattern: assembled from the nonzeros of the NLP's derivative functions, factorised by
-QDLDL (ordered once), with IPOPT's inertia correction once switched on, and each Newton step
-refined against the matrix without its regularisation."""
+QDLDL (C's in a nested-dissection order found once, :mod:`poseopt.solvers.ldl`), with IPOPT's
+inertia correction once switched on, and each Newton step refined against the matrix without its
+regularisation."""
 
 from __future__ import annotations
 
 import numpy as np
-import qdldl
 import scipy.sparse as sp
 
 from poseopt.ocp.horizon_nlp import HorizonNLP
 from poseopt.ocp.structure import coordinates
+from poseopt.solvers.ldl import AmdLDL, OrderedLDL
 
 PRIMAL_REG = 1e-8  # delta: keeps the Hessian block quasi-definite where W + Sigma is singular
 DUAL_REG = 1e-8  # eps: the equalities' diagonal entry (near-dependent servo constraints at rest)
@@ -55,10 +56,19 @@ class BarrierKKT:
         self.equality = equality  # the rows of g that are equalities (D = eps there)
         self.equalities_only = bool(np.all(equality))  # C's NLP (D's has one-sided rows): see _factorise
         self.pattern, self.at = kkt_pattern(nlp)
-        self._data = np.empty(self.pattern.nnz)
-        self.factor: qdldl.Solver | None = None
+        self._base = np.empty(self.pattern.nnz)  # the KKT matrix as the step gives it (sigma, diag_g)
+        self._data = np.empty(self.pattern.nnz)  # ... as factorised (regularised, shifted)
+        # C's factors in nested-dissection order (a third of AMD's work on the KR210: 9.6 against
+        # 27 ms); D's by the qdldl binding itself, as before.  (Other rounding changes D: on the
+        # last 1.2 m of the reference at full feed its inertia correction -- and with it up to
+        # CORRECTED_MAX_ITER Newton steps a step -- is switched on only by one solve of the
+        # binding's whose residual runs away (to 1e11 ... 1e17); in any other order, or the same AMD order with
+        # sorted columns, it is not, 29 steps instead of 8 fall back on IPOPT and D stops short
+        # of the end: tests/test_smppo.py.  Not fixed yet.)
+        self.factor = (OrderedLDL if self.equalities_only else AmdLDL)(self.pattern)
         self.last_delta = 0.0  # the inertia correction's last primal shift (the next one starts at a third of it)
         self.inertia = False  # whether the factorisation checks the inertia (on once plain steps diverged)
+        self.plain_inertia_wrong = False  # the last plain factorisation had not one negative pivot a constraint
 
     def matrix(
         self, hess: np.ndarray, jac: np.ndarray, sigma: np.ndarray, diag_g: np.ndarray, data: np.ndarray | None = None
@@ -82,12 +92,15 @@ class BarrierKKT:
         QDLDL's pivot-free LDL' needs) left residuals of up to 8 % of the right-hand side on the
         reference's warm steps, and the iterates converged linearly, at a rate of ~0.1, instead of
         quadratically."""
-        delta = self._factorise(hess, jac, sigma, diag_g)
+        base = self.matrix(hess, jac, sigma, diag_g, self._base)
+        delta = self._factorise(base.data, diag_g)
         if delta is None:
             return None
         step = self.factor.solve(rhs)
-        if RTI_REFINE:
-            exact = self.matrix(hess, jac, sigma - PRIMAL_REG + delta, np.where(self.equality, 0.0, diag_g))
+        if RTI_REFINE:  # the matrix without regularisation: sigma - PRIMAL_REG + delta, D = 0 for the equalities
+            exact = sp.csc_matrix((base.data.copy(), base.indices, base.indptr), shape=base.shape)
+            exact.data[self.at["diag_x"]] += delta - PRIMAL_REG
+            exact.data[self.at["diag_g"]] += diag_g * self.equality
             diagonal = exact.diagonal()
 
             def residual(x: np.ndarray) -> np.ndarray:  # (the upper triangle stored: K x = U x + U' x - diag(U) x)
@@ -105,9 +118,10 @@ class BarrierKKT:
                 step, r = refined, r_refined
         return step if np.all(np.isfinite(step)) else None
 
-    def _factorise(self, hess, jac, sigma, diag_g) -> float | None:
-        """LDL' of the KKT matrix (QDLDL, no pivoting: the AMD ordering of the pattern is found
-        once); the primal shift delta_w of the inertia correction (0.0: none), or None if it could
+    def _factorise(self, base: np.ndarray, diag_g: np.ndarray) -> float | None:
+        """LDL' of the KKT matrix (``base``: its upper triangle's nonzeros, :meth:`matrix`'s, with
+        the step's sigma and diag_g; QDLDL, no pivoting, in the pattern's nested-dissection order
+        found once); the primal shift delta_w of the inertia correction (0.0: none), or None if it could
         not be factorised.  Plain until Newton steps diverge (``RealTimeIteration.solve``), then
         with IPOPT's inertia correction while it is needed (``inertia``):
 
@@ -149,7 +163,7 @@ class BarrierKKT:
         done by 4 s: 47 of 73 against 25, and 0.8 % more energy, more than C's), so D keeps
         IPOPT's plain scheme.
 
-        A zero pivot (QDLDL raises; seen on sMPPO, where the one-sided rows' entries reach 1e8 and
+        A zero pivot (seen on sMPPO, where the one-sided rows' entries reach 1e8 and
         a 1e-8 regularisation is lost to rounding) is met as IPOPT meets a singular system: both
         diagonal blocks regularised more, by 1e-6, then 1e-4."""
         tuned = self.inertia and self.equalities_only  # (INERTIA_DUAL_REG and INERTIA_MIN: C's)
@@ -158,26 +172,23 @@ class BarrierKKT:
         for extra in (0.0, 1e-6, 1e-4):
             delta = max(self.last_delta / 3.0, least) if self.inertia and self.last_delta > 0.0 else 0.0
             while True:
-                kkt = self.matrix(
-                    hess, jac, sigma + extra + delta, diag_g + (extra + dual_reg) * self.equality, self._data
+                self._data[:] = (
+                    base  # (+ extra + delta on the Hessian's diagonal, - extra - dual_reg on the equalities')
                 )
-                try:
-                    if self.factor is None:
-                        self.factor = qdldl.Solver(kkt, upper=True)
-                    else:
-                        self.factor.update(kkt, upper=True)
-                except RuntimeError:  # "Input matrix is not quasi-definite" (a zero pivot)
-                    self.factor = None
+                self._data[self.at["diag_x"]] += extra + delta
+                self._data[self.at["diag_g"]] -= (extra + dual_reg) * self.equality
+                if not self.factor.factorise(self._data):  # a zero pivot: not quasi-definite
                     break
                 if not self.inertia:
+                    if self.equalities_only:  # (RealTimeIteration._inertia_wrong: C's)
+                        self.plain_inertia_wrong = self.factor.negative_pivots != len(diag_g)
                     return 0.0
-                if int(np.count_nonzero(self.factor.factors()[1] < 0.0)) == len(diag_g):
+                if self.factor.negative_pivots == len(diag_g):
                     self.last_delta = delta
                     self.inertia = delta > 0.0  # (no shift needed: plain steps again from the next one)
                     return delta
                 delta = max(INERTIA_FIRST, self.last_delta / 3.0) if delta == 0.0 else INERTIA_GROWTH * delta
                 if delta > INERTIA_MAX:
-                    self.factor = None
                     return None
         return None
 

@@ -13,7 +13,8 @@ from the bounds' multipliers, D = eps for the equalities and (s - l_g) / z_g for
 rows (sMPPO's s_j - s_{j-1} >= 0, with slacks s), and the fraction-to-the-boundary rule for
 the step length (no line search: the shifted plan is one interval's drift from the last optimum,
 where Newton's method converges).  The KKT matrix keeps one sparsity pattern for the whole run,
-so it is ordered (AMD) once and factorised by QDLDL at every iteration; each step is refined
+so it is ordered once (nested dissection, :mod:`poseopt.solvers.ldl`) and factorised by QDLDL
+at every iteration; each step is refined
 against the matrix without its regularisation (the exact Newton step, so the iterates converge
 quadratically), and a bound's multiplier whose step is blocked takes its barrier value mu / s
 instead of shortening every multiplier's step.
@@ -31,12 +32,13 @@ A step is near enough to be applied when (:meth:`RealTimeIteration._applicable`)
   step, along directions that holding still costs nothing along: C's rail / hexapod-x).
 
 Newton steps that diverge (a violation beyond RTI_DIVERGED: the KKT matrix's inertia is wrong,
-as on the KR210 from its first warm step) are taken again, and from then on, with IPOPT's inertia
+as on the KR210 from its first warm step), or on C's NLP cannot be applied while the factors
+count more negative pivots than constraints, are taken again, and from then on, with IPOPT's inertia
 correction (:class:`~poseopt.solvers.kkt.BarrierKKT`) while the inertia needs it.
 
 A step not near enough is solved by IPOPT from the same warm start (``fallbacks``); cold starts
-(the first step, retries) and steps with variables fixed by their bounds (the end phase: rest
-at the interval boundaries, where the NLP changes by more than the shift from step to step) are
+(the first step, retries) and steps whose bounds hold variables at rest (the end phase: rest
+at the interval boundaries, ``held_at_rest``, where the NLP changes by more than the shift from step to step) are
 IPOPT's too.  A Newton-step plan is converged by IPOPT (:meth:`RealTimeIteration.firm_up`) before
 the loop falls back on it -- a fallback then applies a plan feasible to the horizon's end, not
 only its leading ``feasible_intervals`` (those within RTI_FALLBACK_VIOL) -- and before its tail
@@ -51,7 +53,7 @@ import time
 import casadi as ca
 import numpy as np
 
-from poseopt.ocp.horizon_nlp import HorizonNLP
+from poseopt.ocp.horizon_nlp import HorizonNLP, held_at_rest
 from poseopt.runtime.calls import BufferedCall
 from poseopt.solvers.base import Solution, SolveStatus
 from poseopt.solvers.ipopt import IpoptSolver
@@ -125,12 +127,12 @@ class RealTimeIteration:
         """Newton steps from a warm start (``lam_x``, ``lam_g`` given); IPOPT for a cold start."""
         if lam_x is None or lam_g is None:
             return self._ipopt(guess, p, lbx, ubx)
-        if np.any(lbx == ubx):  # the end phase: IPOPT, converged (see the module doc)
+        if held_at_rest(lbx, ubx):  # the end phase: IPOPT, converged (see the module doc)
             self.end_phase += 1
             return self._ipopt(guess, p, lbx, ubx, lam_x, lam_g)
         started = time.perf_counter()
         w, lam, z_l, z_u, iterations, violation = self.newton(guess, p, lbx, ubx, lam_x, lam_g)
-        if not self.kkt.inertia and self._diverged(w, violation):  # the KKT's inertia was wrong: corrected
+        if not self.kkt.inertia and self._inertia_wrong(w, violation):  # corrected from here on
             self.kkt.inertia = True
             w, lam, z_l, z_u, more, violation = self.newton(guess, p, lbx, ubx, lam_x, lam_g)
             iterations += more
@@ -227,6 +229,16 @@ class RealTimeIteration:
         limits = (self.nlp.settings.constr_viol_tol, RTI_HORIZON_VIOL, RTI_TAIL_VIOL)
         return all(part.max() <= limit for part, limit in zip((applied, planned, tail), limits, strict=True))
 
+    def _inertia_wrong(self, w: np.ndarray, violation: np.ndarray) -> bool:
+        """Plain Newton steps to take again with the inertia correction: they diverged
+        (:meth:`_diverged`), or, on C's NLP (equalities only), they cannot be applied and the last
+        factorisation counted more negative pivots than constraints (the KR210's from its first
+        warm step: depending on the order of elimination they either run away or stall)."""
+        if self._diverged(w, violation):
+            return True
+        stalled = not (np.all(np.isfinite(w)) and self._applicable(violation))
+        return self.kkt.equalities_only and self.kkt.plain_inertia_wrong and stalled
+
     def _diverged(self, w: np.ndarray, violation: np.ndarray) -> bool:
         """Newton steps that ran away from the shifted plan (a violation beyond RTI_DIVERGED before
         the fresh intervals, or a non-finite iterate): steps along negative curvature, the KKT
@@ -259,10 +271,10 @@ class RealTimeIteration:
         the last RTI_DUAL_TAIL intervals; ``dual`` then holds it for the iterate returned);
         the iterate, its constraints' and its bounds' lower and upper multipliers, the iterations
         taken and the constraint violation per row.  ``steps`` then holds each step's largest
-        change of a variable (for tests of the convergence rate).  No variable may be fixed by its
-        bounds (``solve`` gives such steps to IPOPT)."""
-        if np.any(lbx == ubx):
-            raise ValueError("Newton steps need every variable free (lbx < ubx): the end phase is IPOPT's")
+        change of a variable (for tests of the convergence rate).  No variable may be held at rest
+        by its bounds (``solve`` gives such steps to IPOPT)."""
+        if held_at_rest(lbx, ubx):
+            raise ValueError("Newton steps need every variable free (not held at rest): the end phase is IPOPT's")
         mu = RTI_MU
         n = len(guess)
         has_l, has_u = np.isfinite(lbx), np.isfinite(ubx)

@@ -1,0 +1,193 @@
+"""LDL' factors of a symmetric quasi-definite matrix of one fixed sparsity pattern, in a
+nested-dissection order: METIS's ordering of the pattern's graph (``pymetis``), found once, and
+QDLDL's pivot-free numeric factorisation for each new set of values.
+
+The qdldl Python binding always orders by AMD; on the KR210's 10,400-row KKT matrix AMD's factor
+has 615k nonzeros where METIS's nested dissection has 352k, and the factorisation takes a third of
+the time (``benchmarks/kkt_factorisation.py``).  So the numeric work is QDLDL's own C functions
+(``QDLDL_etree``, ``QDLDL_factor``, ``QDLDL_solve`` of its public header, which the qdldl wheel's
+extension module exports), called on the matrix permuted here.  Pivot-free, the factors and the
+inertia they count depend only on the order, which depends only on the pattern: the same on every
+machine."""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+
+import numpy as np
+import qdldl
+import scipy.sparse as sp
+
+METIS_SEED = 7  # METIS's random seed for the ordering (fixed: the order, so the rounding, is the pattern's alone)
+
+_INT = np.int64  # QDLDL_int of the qdldl wheel (built with 64-bit integers: its AMD is amd_l)
+
+
+@functools.cache
+def _qdldl_c() -> ctypes.CDLL:
+    """QDLDL's C functions from the qdldl extension module, checked on a 2 x 2 matrix (a wheel
+    built with other integer types would not give its known factors)."""
+    lib = ctypes.CDLL(qdldl.__file__)
+    ints = np.ctypeslib.ndpointer(_INT, flags="C_CONTIGUOUS")
+    reals = np.ctypeslib.ndpointer(np.float64, flags="C_CONTIGUOUS")
+    bools = np.ctypeslib.ndpointer(np.uint8, flags="C_CONTIGUOUS")
+    n = ctypes.c_int64
+    try:
+        lib.QDLDL_etree.argtypes = [n, ints, ints, ints, ints, ints]
+        lib.QDLDL_factor.argtypes = [
+            n,
+            ints,
+            ints,
+            reals,
+            ints,
+            ints,
+            reals,
+            reals,
+            reals,
+            ints,
+            ints,
+            bools,
+            ints,
+            reals,
+        ]
+        lib.QDLDL_solve.argtypes = [n, ints, ints, reals, reals, reals]
+    except AttributeError as error:  # (a qdldl build that does not export them)
+        raise ImportError(f"the installed qdldl ({qdldl.__file__}) does not export QDLDL's C functions") from error
+    lib.QDLDL_etree.restype = ctypes.c_int64
+    lib.QDLDL_factor.restype = ctypes.c_int64
+    lib.QDLDL_solve.restype = None
+    check = _Factors(lib, sp.csc_matrix(np.array([[4.0, 2.0], [0.0, -3.0]])))  # [[4, 2], [2, -3]] = L D L'
+    if not (check.factorise(check.pattern.data) and np.allclose(check.d, [4.0, -4.0]) and check.lx[0] == 0.5):
+        raise ImportError(f"the installed qdldl ({qdldl.__file__}) has QDLDL's C functions with other types")
+    return lib
+
+
+class _Factors:
+    """QDLDL's symbolic factorisation of an upper-triangular CSC pattern (in its final order) and
+    the arrays its numeric factorisation fills."""
+
+    def __init__(self, lib: ctypes.CDLL, upper: sp.csc_matrix) -> None:
+        self.lib, self.pattern = lib, upper
+        self.n = n = upper.shape[0]
+        self.ap = np.ascontiguousarray(upper.indptr, dtype=_INT)
+        self.ai = np.ascontiguousarray(upper.indices, dtype=_INT)
+        self.lnz, self.etree = np.zeros(n, _INT), np.zeros(n, _INT)
+        nnz = lib.QDLDL_etree(n, self.ap, self.ai, np.zeros(n, _INT), self.lnz, self.etree)
+        if nnz < 0:
+            raise ValueError("the pattern is not upper triangular with a full diagonal")
+        self.nnz = int(nnz)
+        self.lp, self.li, self.lx = np.zeros(n + 1, _INT), np.zeros(max(nnz, 1), _INT), np.zeros(max(nnz, 1))
+        self.d, self.dinv = np.zeros(n), np.zeros(n)
+        self._work = (np.zeros(n, np.uint8), np.zeros(3 * n, _INT), np.zeros(n))
+
+    def factorise(self, values: np.ndarray) -> bool:
+        """L D L' of the matrix with these nonzeros (in the pattern's order); False at a zero pivot."""
+        values = np.ascontiguousarray(values, dtype=np.float64)
+        positive = self.lib.QDLDL_factor(
+            self.n,
+            self.ap,
+            self.ai,
+            values,
+            self.lp,
+            self.li,
+            self.lx,
+            self.d,
+            self.dinv,
+            self.lnz,
+            self.etree,
+            *self._work,
+        )
+        return positive >= 0
+
+    def solve(self, x: np.ndarray) -> np.ndarray:
+        self.lib.QDLDL_solve(self.n, self.lp, self.li, self.lx, self.dinv, x)
+        return x
+
+
+def nested_dissection(upper: sp.csc_matrix) -> np.ndarray:
+    """METIS's nested-dissection order of a symmetric pattern given by its upper triangle: entry i
+    is the row of the matrix that comes i-th."""
+    import pymetis
+
+    n = upper.shape[0]
+    graph = sp.triu(upper, 1, format="csr")
+    graph = (graph + graph.T).tocsr()
+    graph.sort_indices()
+    if graph.nnz == 0:
+        return np.arange(n)
+    adjacency = pymetis.CSRAdjacency(adj_starts=graph.indptr, adjacent=graph.indices)
+    order, _ = pymetis.nested_dissection(adjacency, options=pymetis.Options(seed=METIS_SEED))
+    return np.asarray(order, dtype=np.int64)
+
+
+class OrderedLDL:
+    """LDL' of a symmetric quasi-definite matrix whose upper triangle has the nonzeros of
+    ``pattern`` (CSC, sorted, the diagonal included), ordered once by nested dissection:
+    :meth:`factorise` with each new set of nonzeros, then :meth:`solve` and :attr:`negative_pivots`."""
+
+    def __init__(self, pattern: sp.csc_matrix) -> None:
+        n = pattern.shape[0]
+        self.order = nested_dissection(pattern)
+        position = np.empty(n, np.int64)
+        position[self.order] = np.arange(n)
+        cols = np.repeat(np.arange(n), np.diff(pattern.indptr))
+        new_r, new_c = position[pattern.indices], position[cols]
+        new_r, new_c = np.minimum(new_r, new_c), np.maximum(new_r, new_c)  # (still the upper triangle)
+        self._gather = np.lexsort((new_r, new_c))  # nonzero k of the permuted matrix is the pattern's _gather[k]
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(new_c, minlength=n))])
+        permuted = sp.csc_matrix((np.ones(len(new_r)), new_r[self._gather], indptr), shape=(n, n))
+        self._factors = _Factors(_qdldl_c(), permuted)
+
+    @property
+    def factor_nonzeros(self) -> int:
+        """Nonzeros of L below its unit diagonal."""
+        return self._factors.nnz
+
+    def factorise(self, data: np.ndarray) -> bool:
+        """Factorise the matrix whose upper triangle's nonzeros are ``data`` (in the pattern's
+        order); False where a pivot is exactly zero (the matrix is not quasi-definite)."""
+        return self._factors.factorise(data[self._gather])
+
+    @property
+    def negative_pivots(self) -> int:
+        """Negative entries of D: the matrix's negative eigenvalues (Sylvester's law of inertia)."""
+        return int(np.count_nonzero(self._factors.d < 0.0))
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """x with K x = rhs, from the last factors."""
+        x = self._factors.solve(np.array(rhs[self.order], dtype=np.float64))
+        out = np.empty_like(x)
+        out[self.order] = x
+        return out
+
+
+class AmdLDL:
+    """The same interface on the qdldl binding's own solver (its AMD order, found at the first
+    factorisation): sMPPO's KKT systems (see ``BarrierKKT``)."""
+
+    def __init__(self, pattern: sp.csc_matrix) -> None:
+        self.pattern = pattern
+        self._solver: qdldl.Solver | None = None
+
+    def factorise(self, data: np.ndarray) -> bool:
+        matrix = sp.csc_matrix((data, self.pattern.indices, self.pattern.indptr), shape=self.pattern.shape)
+        try:
+            if self._solver is None:
+                self._solver = qdldl.Solver(matrix, upper=True)
+            else:
+                self._solver.update(matrix, upper=True)
+        except RuntimeError:  # "Input matrix is not quasi-definite" (a zero pivot)
+            self._solver = None
+            return False
+        return True
+
+    @property
+    def negative_pivots(self) -> int:
+        return int(np.count_nonzero(self._solver.factors()[1] < 0.0))
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        return self._solver.solve(rhs)
+
+
+__all__ = ["METIS_SEED", "AmdLDL", "OrderedLDL", "nested_dissection"]
