@@ -62,9 +62,9 @@ class BarrierKKT:
         # 27 ms); D's by the qdldl binding itself, as before.  (Other rounding changes D: on the
         # last 1.2 m of the reference at full feed its inertia correction -- and with it up to
         # CORRECTED_MAX_ITER Newton steps a step -- is switched on only by one solve of the
-        # binding's whose residual runs away (to 1e11 ... 1e17); in any other order, or the same AMD order with
-        # sorted columns, it is not, 29 steps instead of 8 fall back on IPOPT and D stops short
-        # of the end: tests/test_smppo.py.  Not fixed yet.)
+        # binding's whose residual runs away (to 1e11 ... 1e17); in any other order, or the
+        # same AMD order with sorted columns, it is not, 29 steps instead of 8 fall back on IPOPT
+        # and D stops short of the end: tests/test_smppo.py.  Not fixed yet.)
         self.factor = (OrderedLDL if self.equalities_only else AmdLDL)(self.pattern)
         self.last_delta = 0.0  # the inertia correction's last primal shift (the next one starts at a third of it)
         self.inertia = False  # whether the factorisation checks the inertia (on once plain steps diverged)
@@ -122,8 +122,9 @@ class BarrierKKT:
         """LDL' of the KKT matrix (``base``: its upper triangle's nonzeros, :meth:`matrix`'s, with
         the step's sigma and diag_g; QDLDL, no pivoting, in the pattern's nested-dissection order
         found once); the primal shift delta_w of the inertia correction (0.0: none), or None if it could
-        not be factorised.  Plain until Newton steps diverge (``RealTimeIteration.solve``), then
-        with IPOPT's inertia correction while it is needed (``inertia``):
+        not be factorised.  Plain until Newton steps diverge, or on C's NLP stall with more
+        negative pivots than constraints (``RealTimeIteration._inertia_wrong``), then with IPOPT's
+        inertia correction while it is needed (``inertia``):
 
         A Newton step is a descent step only where the KKT matrix has n positive and m negative
         pivots (W + Sigma positive definite on the constraints' nullspace); else (the KR210's

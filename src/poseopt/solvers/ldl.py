@@ -3,12 +3,12 @@ nested-dissection order: METIS's ordering of the pattern's graph (``pymetis``), 
 QDLDL's pivot-free numeric factorisation for each new set of values.
 
 The qdldl Python binding always orders by AMD; on the KR210's 10,400-row KKT matrix AMD's factor
-has 615k nonzeros where METIS's nested dissection has 352k, and the factorisation takes a third of
+has 615k nonzeros where METIS's nested dissection has 359k, and the factorisation takes a third of
 the time (``benchmarks/kkt_factorisation.py``).  So the numeric work is QDLDL's own C functions
 (``QDLDL_etree``, ``QDLDL_factor``, ``QDLDL_solve`` of its public header, which the qdldl wheel's
-extension module exports), called on the matrix permuted here.  Pivot-free, the factors and the
-inertia they count depend only on the order, which depends only on the pattern: the same on every
-machine."""
+extension module exports), called on the matrix permuted here.  Pivot-free, the factors depend
+on the values and the order only, and the order on the pattern only (METIS's seed is fixed), not
+on the machine."""
 
 from __future__ import annotations
 

@@ -1,0 +1,69 @@
+"""C's real-time iterations on the KR210 at its own horizon (65 x 25 ms, degree 4): the KKT
+matrices of its plain Newton steps have the wrong inertia, and the steps are taken with the
+inertia correction instead of falling back on IPOPT (solvers/rti.py, solvers/kkt.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import KR210_ARC, kr210_arc
+
+import poseopt
+from poseopt.feasibility import start_pose
+from poseopt.mpc.fixed_timing import FixedTiming
+from poseopt.mpc.loop import run_receding
+from poseopt.ocp.transcription import build_horizon_nlp
+from poseopt.solvers.kkt import BarrierKKT
+from poseopt.solvers.rti import RTI_STATUS, RealTimeIteration
+
+STEPS = 6  # the cold start and five warm steps
+
+
+@pytest.fixture(scope="module")
+def first_steps(tmp_path_factory):
+    """C's first STEPS steps on the tests' KR210 arc at kr210's own horizon, with the negative
+    pivots each plain factorisation counted and the shift each corrected one was accepted at."""
+    folder = tmp_path_factory.mktemp("kr210_rti")
+    kr210_arc(folder)  # (its path file)
+    own = KR210_ARC.format(extra="").split("[methods.mppo]")[0]  # the arc with kr210's settings for C
+    (folder / "own.toml").write_text(own)
+    sc = poseopt.load_scenario(folder / "own.toml")
+    nlp = build_horizon_nlp(sc.robot, sc.drives, sc.mppo)
+    task = FixedTiming(nlp, sc.path, sc.timing)
+    task.max_steps = STEPS
+    x0 = np.concatenate([start_pose(sc, sc.robot), np.zeros(nlp.n)])
+    solver = RealTimeIteration(nlp)
+    counts, shifts, factorise = [], [], BarrierKKT._factorise
+
+    def recorded(kkt, base, diag_g):
+        inertia = kkt.inertia
+        delta = factorise(kkt, base, diag_g)
+        if delta is not None:
+            (shifts if inertia else counts).append((kkt.factor.negative_pivots, len(diag_g), delta))
+        return delta
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(BarrierKKT, "_factorise", recorded)
+        run = run_receding(nlp, solver, task, x0, label="mppo")
+    return nlp, sc, solver, run, counts, shifts
+
+
+def test_the_plain_factors_count_more_negative_pivots_than_constraints(first_steps):
+    """W + Sigma is not positive definite on the constraints' nullspace at the KR210's warm starts
+    (but the first, measured): more negative pivots than constraints (Sylvester's law of inertia
+    on the LDL' factors; 3 to 8 more)."""
+    *_, counts, _ = first_steps
+    wrong = [negative > m for negative, m, _ in counts]
+    assert len(counts) >= 3 and sum(wrong) >= len(counts) - 1
+
+
+def test_the_warm_steps_are_newton_steps_with_the_inertia_corrected(first_steps):
+    """The warm steps are applied from inertia-corrected Newton steps, each factorised at a shift
+    that gives one negative pivot a constraint (none where none is needed): at most two of the five fall back on IPOPT
+    (measured: the first, whose plain factors' inertia was right; with the plain steps' wrong
+    inertia left uncorrected they stall, and all five fell back).  (The physics of C's runs on
+    this arc: tests/test_robots_3d.py.)"""
+    _, _, solver, run, _, shifts = first_steps
+    assert len(run.states) == STEPS and solver.fallbacks <= 2
+    assert run.stats.status[RTI_STATUS] >= STEPS - 3
+    assert all(negative == m for negative, m, _ in shifts) and max(delta for *_, delta in shifts) > 0.0
