@@ -24,6 +24,7 @@ import numpy as np
 import poseopt
 from poseopt.config.settings import MPPOSettings, SMPPOSettings
 from poseopt.feasibility import start_pose
+from poseopt.methods.registry import smppo_task
 from poseopt.mpc.fixed_timing import FixedTiming
 from poseopt.mpc.loop import run_receding
 from poseopt.mpc.scaled_timing import ScaledTiming
@@ -115,11 +116,11 @@ def setup(method: str, options: dict, scenario: str = "paper"):
     q0 = start_pose(sc, robot)
     if method in ("mppo", "mppo-3joint"):
         nlp = build_horizon_nlp(robot, sc.drives_for(robot), sc.mppo)
-        task = FixedTiming(nlp, sc.path, sc.timing)
+        task = FixedTiming(nlp, sc.path, sc.timing, end_pose=q0 if sc.mppo.cyclic else None)
         x0 = np.concatenate([q0, np.zeros(robot.n)])
-    else:
+    else:  # (as methods/smppo.py builds it: the program's feed, a deadline, ...)
         nlp = build_horizon_nlp(robot, sc.drives_for(robot), sc.smppo, sc.path)
-        task = ScaledTiming(nlp, sc.path, sc.smppo)
+        task = ScaledTiming(nlp, sc.path, sc.smppo, end_pose=q0 if sc.smppo.cyclic else None, **smppo_task(sc))
         x0 = np.concatenate([q0, np.zeros(robot.n), [0.0, 0.0]])
     return nlp, task, x0, options
 

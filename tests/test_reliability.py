@@ -165,7 +165,7 @@ def test_sigint_to_a_running_process(short_scenario, tmp_path):
     # each were seen to be done before it, the run then interrupted while writing its result)
     slow = _derived(tmp_path, short_scenario, "[timing]\nduration = 60.0\n")
     code, err = _sigint_once(["run", str(slow), "--method", "mppo", "--out", str(out)], {"mppo": 3}, 120)
-    assert code == 130
+    assert code == 130, err[-3000:]  # (once 1: a KeyboardInterrupt that ctypes turned into ArgumentError)
     assert "Traceback" not in err and "poseopt: interrupted: mppo: wrote what was done" in err
     s = _summary(out)
     assert s["status"] == "interrupted" and 3 <= s["steps"] and _rows(out) == 1 + s["steps"] * s["degree"]

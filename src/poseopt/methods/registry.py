@@ -85,9 +85,7 @@ METHODS: dict[str, MethodSpec] = {
             q0,
             sc.smppo,
             method="smppo",
-            program_feed=program_feed(sc),
-            start_law=sc.timing if sc.timing_spec.get("law") == "feed" or sc.smppo.finish == "duration" else None,
-            deadline=sc.timing.duration if sc.smppo.finish == "duration" else None,
+            **smppo_task(sc),
         ),
         timing="optimised",
         receding=True,
@@ -101,6 +99,18 @@ def compared(scenario: Scenario) -> list[str]:
     no additional joints (it would be "mppo" itself)."""
     same_as_full = not scenario.additional_joints
     return [m for m, spec in METHODS.items() if not (spec.robot == "reduced" and spec.receding and same_as_full)]
+
+
+def smppo_task(scenario) -> dict:
+    """What D's task takes from the scenario beside its settings (``ScaledTiming``'s keywords):
+    the program's feed, the law its cold guesses follow, and the deadline of ``finish =
+    "duration"``."""
+    duration = scenario.smppo.finish == "duration"
+    return {
+        "program_feed": program_feed(scenario),
+        "start_law": scenario.timing if scenario.timing_spec.get("law") == "feed" or duration else None,
+        "deadline": scenario.timing.duration if duration else None,
+    }
 
 
 def program_feed(scenario) -> ProgramFeed | None:
@@ -119,4 +129,4 @@ def program_feed(scenario) -> ProgramFeed | None:
     return ProgramFeed.of(layout, rapid, override)
 
 
-__all__ = ["METHODS", "MethodSpec", "compared"]
+__all__ = ["METHODS", "MethodSpec", "compared", "program_feed", "smppo_task"]

@@ -29,29 +29,14 @@ def _qdldl_c() -> ctypes.CDLL:
     """QDLDL's C functions from the qdldl extension module, checked on a 2 x 2 matrix (a wheel
     built with other integer types would not give its known factors)."""
     lib = ctypes.CDLL(qdldl.__file__)
-    ints = np.ctypeslib.ndpointer(_INT, flags="C_CONTIGUOUS")
-    reals = np.ctypeslib.ndpointer(np.float64, flags="C_CONTIGUOUS")
-    bools = np.ctypeslib.ndpointer(np.uint8, flags="C_CONTIGUOUS")
-    n = ctypes.c_int64
+    # the arrays are passed as addresses (``_address``): a converter written in Python
+    # (numpy's ndpointer) would run Python code inside the call's argument conversion, where a
+    # Ctrl-C's KeyboardInterrupt comes out as ctypes.ArgumentError instead
+    n, pointer = ctypes.c_int64, ctypes.c_void_p
     try:
-        lib.QDLDL_etree.argtypes = [n, ints, ints, ints, ints, ints]
-        lib.QDLDL_factor.argtypes = [
-            n,
-            ints,
-            ints,
-            reals,
-            ints,
-            ints,
-            reals,
-            reals,
-            reals,
-            ints,
-            ints,
-            bools,
-            ints,
-            reals,
-        ]
-        lib.QDLDL_solve.argtypes = [n, ints, ints, reals, reals, reals]
+        lib.QDLDL_etree.argtypes = [n] + [pointer] * 5
+        lib.QDLDL_factor.argtypes = [n] + [pointer] * 13
+        lib.QDLDL_solve.argtypes = [n] + [pointer] * 5
     except AttributeError as error:  # (a qdldl build that does not export them)
         raise ImportError(f"the installed qdldl ({qdldl.__file__}) does not export QDLDL's C functions") from error
     lib.QDLDL_etree.restype = ctypes.c_int64
@@ -63,9 +48,17 @@ def _qdldl_c() -> ctypes.CDLL:
     return lib
 
 
+def _address(array: np.ndarray, dtype) -> int:
+    """The address of a C-contiguous array of ``dtype`` (checked: QDLDL reads and writes it)."""
+    if array.dtype != dtype or not array.flags.c_contiguous:
+        raise TypeError(f"QDLDL needs a contiguous {np.dtype(dtype).name} array, not {array.dtype}")
+    return array.ctypes.data
+
+
 class _Factors:
     """QDLDL's symbolic factorisation of an upper-triangular CSC pattern (in its final order) and
-    the arrays its numeric factorisation fills."""
+    the arrays its numeric factorisation fills (kept for the factors' life: QDLDL gets their
+    addresses)."""
 
     def __init__(self, lib: ctypes.CDLL, upper: sp.csc_matrix) -> None:
         self.lib, self.pattern = lib, upper
@@ -73,35 +66,39 @@ class _Factors:
         self.ap = np.ascontiguousarray(upper.indptr, dtype=_INT)
         self.ai = np.ascontiguousarray(upper.indices, dtype=_INT)
         self.lnz, self.etree = np.zeros(n, _INT), np.zeros(n, _INT)
-        nnz = lib.QDLDL_etree(n, self.ap, self.ai, np.zeros(n, _INT), self.lnz, self.etree)
+        work = np.zeros(n, _INT)
+        nnz = lib.QDLDL_etree(n, *(_address(a, _INT) for a in (self.ap, self.ai, work, self.lnz, self.etree)))
         if nnz < 0:
             raise ValueError("the pattern is not upper triangular with a full diagonal")
         self.nnz = int(nnz)
         self.lp, self.li, self.lx = np.zeros(n + 1, _INT), np.zeros(max(nnz, 1), _INT), np.zeros(max(nnz, 1))
         self.d, self.dinv = np.zeros(n), np.zeros(n)
         self._work = (np.zeros(n, np.uint8), np.zeros(3 * n, _INT), np.zeros(n))
+        real, int_ = np.float64, _INT
+        self._pattern_at = (_address(self.ap, int_), _address(self.ai, int_))
+        self._factors_at = (
+            *(_address(a, int_) for a in (self.lp, self.li)),
+            *(_address(a, real) for a in (self.lx, self.d, self.dinv)),
+            *(_address(a, int_) for a in (self.lnz, self.etree)),
+            _address(self._work[0], np.uint8),
+            _address(self._work[1], int_),
+            _address(self._work[2], real),
+        )
+        self._solve_at = (
+            *(_address(a, int_) for a in (self.lp, self.li)),
+            _address(self.lx, real),
+            _address(self.dinv, real),
+        )
 
     def factorise(self, values: np.ndarray) -> bool:
         """L D L' of the matrix with these nonzeros (in the pattern's order); False at a zero pivot."""
         values = np.ascontiguousarray(values, dtype=np.float64)
-        positive = self.lib.QDLDL_factor(
-            self.n,
-            self.ap,
-            self.ai,
-            values,
-            self.lp,
-            self.li,
-            self.lx,
-            self.d,
-            self.dinv,
-            self.lnz,
-            self.etree,
-            *self._work,
-        )
+        positive = self.lib.QDLDL_factor(self.n, *self._pattern_at, _address(values, np.float64), *self._factors_at)
         return positive >= 0
 
     def solve(self, x: np.ndarray) -> np.ndarray:
-        self.lib.QDLDL_solve(self.n, self.lp, self.li, self.lx, self.dinv, x)
+        """x overwritten with the solution of L D L' y = x."""
+        self.lib.QDLDL_solve(self.n, *self._solve_at, _address(x, np.float64))
         return x
 
 
