@@ -88,3 +88,26 @@ def test_the_order_is_a_permutation_fixed_by_the_pattern(rng):
     assert np.array_equal(nested_dissection(upper), order)  # (METIS's seed is fixed)
     values = rng.normal(size=upper.nnz)  # (other values: the order is the pattern's)
     assert np.array_equal(nested_dissection(sp.csc_matrix((values, upper.indices, upper.indptr))), order)
+
+
+def test_a_ctrl_c_during_a_factorisation_stays_a_keyboard_interrupt():
+    """ctypes turns an exception raised in a Python argument converter (numpy's ndpointer) into
+    ctypes.ArgumentError -- a Ctrl-C landing there became a traceback and exit code 1 instead of
+    the loop's interrupt (exit 130).  QDLDL's functions therefore take plain addresses, whose
+    conversion runs no Python code."""
+    import ctypes
+
+    from poseopt.solvers.ldl import _qdldl_c
+
+    class Converter:
+        @classmethod
+        def from_param(cls, value):
+            raise KeyboardInterrupt
+
+    absolute = ctypes.CDLL(None).abs
+    absolute.argtypes, absolute.restype = [Converter], ctypes.c_int
+    with pytest.raises(ctypes.ArgumentError, match="KeyboardInterrupt"):
+        absolute(1)
+    lib = _qdldl_c()
+    for function in (lib.QDLDL_etree, lib.QDLDL_factor, lib.QDLDL_solve):
+        assert set(function.argtypes) <= {ctypes.c_int64, ctypes.c_void_p}
