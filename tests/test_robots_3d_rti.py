@@ -25,7 +25,8 @@ def first_steps(tmp_path_factory):
     pivots each plain factorisation counted and the shift each corrected one was accepted at."""
     folder = tmp_path_factory.mktemp("kr210_rti")
     kr210_arc(folder)  # (its path file)
-    own = KR210_ARC.format(extra="").split("[methods.mppo]")[0]  # the arc with kr210's settings for C
+    # the arc with kr210's horizon for C (its derivatives interpreted: nothing to compile first)
+    own = KR210_ARC.format(extra="").split("[methods.mppo]")[0] + '[methods.mppo]\nderivatives = "interpreted"\n'
     (folder / "own.toml").write_text(own)
     sc = poseopt.load_scenario(folder / "own.toml")
     nlp = build_horizon_nlp(sc.robot, sc.drives, sc.mppo)
