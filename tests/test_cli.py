@@ -147,6 +147,36 @@ def test_without_a_c_compiler_mppo_runs_interpreted_and_says_so(short_scenario, 
     ]
 
 
+def test_without_the_nested_dissection_order_c_runs_in_amd_order_and_warns(
+    short_scenario, tmp_path, monkeypatch, capsys
+):
+    """``kkt_order`` in the summary: C's KKT systems in nested-dissection order; where QDLDL's C
+    functions (or METIS) are not to be had, in the binding's AMD order -- the run still done,
+    its energy within 1 %, and a warning on stderr."""
+    from poseopt.solvers import ldl
+
+    out = tmp_path / "nd"
+    assert main(["run", str(short_scenario), "--method", "mppo", "--out", str(out)]) == 0
+    ordered = json.loads((out / "summary.json").read_text())
+    assert ordered["kkt_order"] == "nested dissection"
+
+    def missing():
+        raise ImportError("the installed qdldl does not export QDLDL's C functions")
+
+    monkeypatch.setattr(ldl, "_qdldl_c", missing)
+    capsys.readouterr()
+    out = tmp_path / "amd"
+    assert main(["run", str(short_scenario), "--method", "mppo", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["kkt_order"] == "amd (the installed qdldl does not export QDLDL's C functions)"
+    assert summary["status"] == "ok" and abs(summary["energy_J"] / ordered["energy_J"] - 1.0) < 0.01
+    err = [line for line in capsys.readouterr().err.splitlines() if "KKT" in line]
+    assert err == [
+        "warning: mppo: KKT factorisation in amd (the installed qdldl does not export QDLDL's C functions) "
+        "order: each step slower"
+    ]
+
+
 def _check_figures(folder: Path, names: tuple[str, ...] = ("fig3_poses", "fig4_states")) -> None:
     for name in names:
         assert (folder / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

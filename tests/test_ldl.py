@@ -3,6 +3,8 @@ factorisation in METIS's nested-dissection order, checked against independent co
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import qdldl
@@ -111,3 +113,33 @@ def test_a_ctrl_c_during_a_factorisation_stays_a_keyboard_interrupt():
     lib = _qdldl_c()
     for function in (lib.QDLDL_etree, lib.QDLDL_factor, lib.QDLDL_solve):
         assert set(function.argtypes) <= {ctypes.c_int64, ctypes.c_void_p}
+
+
+def test_without_qdldls_c_functions_c_factorises_in_amd_order_and_says_so(monkeypatch):
+    """Where the installed qdldl does not export its C functions (or METIS is missing), C's KKT
+    systems are factorised by the binding (AMD) instead -- the same Newton step -- and the
+    summary's ``kkt_order`` says why."""
+    import poseopt
+    from poseopt.ocp.transcription import build_horizon_nlp
+    from poseopt.solvers import ldl
+    from poseopt.solvers.kkt import BarrierKKT
+
+    sc = poseopt.load_scenario("paper")
+    nlp = build_horizon_nlp(sc.robot, sc.drives, dataclasses.replace(sc.mppo, horizon=4, derivatives="interpreted"))
+    equality = nlp.lbg == nlp.ubg
+    ordered = BarrierKKT(nlp, equality)
+    assert ordered.order == "nested dissection" and isinstance(ordered.factor, OrderedLDL)
+
+    def missing():
+        raise ImportError("no QDLDL_factor here")
+
+    monkeypatch.setattr(ldl, "_qdldl_c", missing)
+    fallback = BarrierKKT(nlp, equality)
+    assert fallback.order == "amd (no QDLDL_factor here)" and isinstance(fallback.factor, AmdLDL)
+    rng = np.random.default_rng(5)
+    n, m = nlp.x.numel(), nlp.g.numel()
+    hess = rng.normal(size=len(ordered.at["hess"]))
+    jac = rng.normal(size=len(ordered.at["jac"]))
+    sigma, diag_g, rhs = np.full(n, 1e3), np.full(m, 1e-2), rng.normal(size=n + m)
+    steps = [kkt.step(hess, jac, sigma, diag_g, rhs) for kkt in (ordered, fallback)]
+    assert np.allclose(steps[0], steps[1], rtol=1e-8, atol=1e-10 * np.abs(steps[0]).max())

@@ -43,6 +43,8 @@ def warn_limits(method: str, summary: dict) -> None:
         warn(f"the TCP leaves the path by up to {summary['max_error_m']:.3g} m at the samples")
     if str(summary.get("derivatives", "")).startswith("interpreted ("):  # asked for compiled, not possible
         warn(f"derivatives {summary['derivatives']}: the same results, each step slower")
+    if str(summary.get("kkt_order", "")).startswith("amd ("):  # C's nested-dissection order not possible
+        warn(f"KKT factorisation in {summary['kkt_order']} order: each step slower")
 
 
 def stopped(method: str, summary: dict, folder: Path) -> int | None:

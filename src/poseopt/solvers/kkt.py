@@ -65,7 +65,15 @@ class BarrierKKT:
         # binding's whose residual runs away (to 1e11 ... 1e17); in any other order, or the
         # same AMD order with sorted columns, it is not, 29 steps instead of 8 fall back on IPOPT
         # and D stops short of the end: tests/test_smppo.py.  Not fixed yet.)
-        self.factor = (OrderedLDL if self.equalities_only else AmdLDL)(self.pattern)
+        # (where QDLDL's C functions or METIS are not to be had, C's too by the binding, and the
+        # summary's ``kkt_order`` says why: the same kind of results, each step slower)
+        self.factor: OrderedLDL | AmdLDL = AmdLDL(self.pattern)
+        self.order = "amd"  # the factorisation's order of elimination [kkt_order]
+        if self.equalities_only:
+            try:
+                self.factor, self.order = OrderedLDL(self.pattern), "nested dissection"
+            except ImportError as error:
+                self.order = f"amd ({error})"
         self.last_delta = 0.0  # the inertia correction's last primal shift (the next one starts at a third of it)
         self.inertia = False  # whether the factorisation checks the inertia (on once plain steps diverged)
         self.plain_inertia_wrong = False  # the last plain factorisation had not one negative pivot a constraint

@@ -176,10 +176,16 @@ class RealTimeIteration:
         """IPOPT's converged solve from an unconverged point (the Newton steps would stop near it)."""
         return self.ipopt.solve(guess, p, lbx, ubx, lam_x, lam_g)
 
-    def counters(self) -> dict[str, int]:
+    def counters(self) -> dict[str, int | str]:
         """For the summary: warm steps solved by IPOPT because the Newton steps fell short, warm
-        steps of the end phase (IPOPT's), and plans firmed up before a fallback."""
-        return {"rti_fallbacks": self.fallbacks, "rti_end_phase_steps": self.end_phase, "rti_firmed_plans": self.firmed}
+        steps of the end phase (IPOPT's), plans firmed up before a fallback, and the KKT
+        factorisation's order (``BarrierKKT.order``)."""
+        return {
+            "rti_fallbacks": self.fallbacks,
+            "rti_end_phase_steps": self.end_phase,
+            "rti_firmed_plans": self.firmed,
+            "kkt_order": self.kkt.order,
+        }
 
     def firm_up(self, plan: Solution, converge: bool = False) -> Solution | None:
         """The last Newton-step plan, which the loop is about to fall back on, replaced by one
