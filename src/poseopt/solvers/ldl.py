@@ -28,7 +28,10 @@ _INT = np.int64  # QDLDL_int of the qdldl wheel (built with 64-bit integers: its
 def _qdldl_c() -> ctypes.CDLL:
     """QDLDL's C functions from the qdldl extension module, checked on a 2 x 2 matrix (a wheel
     built with other integer types would not give its known factors)."""
-    lib = ctypes.CDLL(qdldl.__file__)
+    try:
+        lib = ctypes.CDLL(qdldl.__file__)
+    except OSError as error:  # (a platform whose extension modules ctypes cannot load)
+        raise ImportError(f"the installed qdldl ({qdldl.__file__}) cannot be loaded by ctypes: {error}") from error
     # the arrays are passed as addresses (``_address``): a converter written in Python
     # (numpy's ndpointer) would run Python code inside the call's argument conversion, where a
     # Ctrl-C's KeyboardInterrupt comes out as ctypes.ArgumentError instead
