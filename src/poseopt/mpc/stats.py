@@ -27,9 +27,8 @@ class RunStats:
     end_phase_followed: int = 0  # steps that applied the end phase's plan without a solve [end_phase_followed_steps]
     end_phase_start: dict = field(default_factory=dict)  # the end phase's first step: when, both costs, which kept
     end_phase_seconds: dict = field(default_factory=dict)  # [s] the end phase's solves: its first step's, all
-    solver: dict[str, int | str] = field(
-        default_factory=dict
-    )  # the solver's own counts (real-time iterations'), its KKT order
+    # the solver's own counts (real-time iterations'), and its KKT factorisation's order
+    solver: dict[str, int | str] = field(default_factory=dict)
 
 
 @dataclass

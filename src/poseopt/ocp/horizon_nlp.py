@@ -302,12 +302,10 @@ class HorizonNLP:
         """(N,) 1 for the intervals of the horizon from t0 that start at or after ``time``, else 0."""
         return (t0 + np.arange(self.N) * self.settings.h >= time - 1e-12).astype(float)
 
-    def bounds(
-        self, t0: float, rest_from: float, end_pose: np.ndarray | None = None, rest_box: float = REST_BOX
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def bounds(self, t0: float, rest_from: float, end_pose: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """lbx, ubx: joint ranges, speeds and efforts; at interval ends later than ``rest_from`` the
-        joints at rest, qd = 0 or with ``rest_box`` |qd| <= rest_box (sd = 0 either way), and there
-        q = ``end_pose`` where one is given (``cyclic``: the task ends in its start pose).
+        joints at rest, |qd| <= REST_BOX (and sd = 0), and there q = ``end_pose`` where one is given
+        (``cyclic``: the task ends in its start pose).
 
         Rest is required at the interval boundaries only: at every collocation point it would
         make q constant, and the servo constraints on the held end point linearly dependent.
@@ -325,8 +323,8 @@ class HorizonNLP:
             at_rest[:] = False
         speeds = np.r_[n : 2 * n, 2 * n + 1 : self.nx : 2]  # qd (and sd)
         for i in speeds:
-            box = rest_box if i < 2 * n else 0.0
-            lo_x[at_rest, i] = 0.0 - box  # (+0.0 for no box, as before, not -0.0)
+            box = REST_BOX if i < 2 * n else 0.0
+            lo_x[at_rest, i] = 0.0 - box  # (+0.0 for sd, not -0.0)
             hi_x[at_rest, i] = box
         if end_pose is not None:
             lo_x[at_rest, :n] = hi_x[at_rest, :n] = end_pose

@@ -13,11 +13,10 @@ from the bounds' multipliers, D = eps for the equalities and (s - l_g) / z_g for
 rows (sMPPO's s_j - s_{j-1} >= 0, with slacks s), and the fraction-to-the-boundary rule for
 the step length (no line search: the shifted plan is one interval's drift from the last optimum,
 where Newton's method converges).  The KKT matrix keeps one sparsity pattern for the whole run,
-so it is ordered once (nested dissection, :mod:`poseopt.solvers.ldl`) and factorised by QDLDL
-at every iteration; each step is refined
-against the matrix without its regularisation (the exact Newton step, so the iterates converge
-quadratically), and a bound's multiplier whose step is blocked takes its barrier value mu / s
-instead of shortening every multiplier's step.
+so it is ordered once (C's by nested dissection, :mod:`poseopt.solvers.ldl`) and factorised by
+QDLDL at every iteration; each step is refined against the matrix without its regularisation
+(the exact Newton step, so the iterates converge quadratically), and a bound's multiplier whose
+step is blocked takes its barrier value mu / s instead of shortening every multiplier's step.
 
 A step is near enough to be applied when (:meth:`RealTimeIteration._applicable`):
 
@@ -37,9 +36,9 @@ count more negative pivots than constraints, are taken again, and from then on, 
 correction (:class:`~poseopt.solvers.kkt.BarrierKKT`) while the inertia needs it.
 
 A step not near enough is solved by IPOPT from the same warm start (``fallbacks``); cold starts
-(the first step, retries) and steps whose bounds hold variables at rest (the end phase: rest
-at the interval boundaries, ``held_at_rest``, where the NLP changes by more than the shift from step to step) are
-IPOPT's too.  A Newton-step plan is converged by IPOPT (:meth:`RealTimeIteration.firm_up`) before
+(the first step, retries) and steps whose bounds hold variables at rest (the end phase, rest at
+the interval boundaries, ``held_at_rest``: the NLP changes by more than the shift from step to
+step) are IPOPT's too.  A Newton-step plan is converged by IPOPT (:meth:`RealTimeIteration.firm_up`) before
 the loop falls back on it -- a fallback then applies a plan feasible to the horizon's end, not
 only its leading ``feasible_intervals`` (those within RTI_FALLBACK_VIOL) -- and before its tail
 may fix sMPPO's end time, which a Newton step's predicted tail would fix too early.
@@ -242,8 +241,9 @@ class RealTimeIteration:
         warm step: depending on the order of elimination they either run away or stall)."""
         if self._diverged(w, violation):
             return True
-        stalled = not (np.all(np.isfinite(w)) and self._applicable(violation))
-        return self.kkt.equalities_only and self.kkt.plain_inertia_wrong and stalled
+        if not (self.kkt.equalities_only and self.kkt.plain_inertia_wrong):
+            return False
+        return not (np.all(np.isfinite(w)) and self._applicable(violation))  # (stalled)
 
     def _diverged(self, w: np.ndarray, violation: np.ndarray) -> bool:
         """Newton steps that ran away from the shifted plan (a violation beyond RTI_DIVERGED before
