@@ -59,7 +59,7 @@ class BarrierKKT:
         self._base = np.empty(self.pattern.nnz)  # the KKT matrix as the step gives it (sigma, diag_g)
         self._data = np.empty(self.pattern.nnz)  # ... as factorised (regularised, shifted)
         # C's factors in nested-dissection order (a third of AMD's work on the KR210: 10 against
-        # 27 ms); D's by the qdldl binding itself, as before.  (Other rounding changes D: on the
+        # 27 ms); D's by the qdldl binding itself (AMD).  (Other rounding changes D: on the
         # last 1.2 m of the reference at full feed its inertia correction -- and with it up to
         # CORRECTED_MAX_ITER Newton steps a step -- is switched on only by one solve of the
         # binding's whose residual runs away (to 1e11 ... 1e17); in any other order, or the
