@@ -69,7 +69,7 @@ def main() -> None:
         current.clear()
         started = time.process_time()
         out = solve(*a)
-        log.append(dict(current, total=time.process_time() - started, status=out.detail))
+        log.append(dict(current, total=time.process_time() - started, status=out.detail, step=len(log)))
         return out
 
     solver.newton, solver._ipopt, solver.solve = timed_newton, timed_ipopt, timed_solve
@@ -94,6 +94,12 @@ def main() -> None:
         f"(Newton steps {sum(e['newton'] for e in fallen):.1f} s, IPOPT {sum(e['ipopt'] for e in fallen):.1f} s, "
         f"median {np.median([e['ipopt_iterations'] for e in fallen]) if fallen else 0:.0f} iterations)"
     )
+    if fallen:  # (a few long solves can outweigh the rest: the longest, with their step and iterations)
+        longest = sorted(fallen, key=lambda e: -e["ipopt"])[:5]
+        print(
+            "    IPOPT's longest: "
+            + ", ".join(f"{e['ipopt']:.1f} s (step {e['step']}, {e['ipopt_iterations']} it.)" for e in longest)
+        )
     print(
         f"  other solves           {len(other):5d}        {sum(e['total'] for e in other):6.1f} s  "
         f"{dict(collections.Counter(e['status'] for e in other))}"

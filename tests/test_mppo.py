@@ -130,6 +130,53 @@ def test_the_solvers_derivative_functions_match_casadis_own(short, rng, method, 
         assert np.abs(hess0[u_last:per, per + nlp.d * nlp.nx : per + nlp.d * nlp.nx + nlp.nu]).max() > 0.0
 
 
+@pytest.mark.parametrize("structured", [True, False])
+@pytest.mark.parametrize("method", ["mppo", "smppo"])
+def test_the_real_time_iterations_functions_match_casadis_own(short, rng, method, structured):
+    """HorizonNLP.newton_functions -- a Newton step's terms (the Lagrangian's gradient, g, the
+    Jacobian's and the Hessian's nonzeros, lam_f = 1) and the stationarity check's (the gradient,
+    by reverse mode, and g) -- against CasADi's derivatives of the whole horizon's plain f and g,
+    from the interval structure and, for an NLP without one, from the whole f and g."""
+    robot = short.robot
+    if method == "smppo":
+        settings = dataclasses.replace(short.smppo, **{**SETTINGS, "horizon": 3})
+        nlp = build_horizon_nlp(robot, short.drives_for(robot), settings, short.path)
+    else:
+        nlp = build_horizon_nlp(robot, short.drives_for(robot), dataclasses.replace(short.mppo, horizon=3))
+    if not structured:
+        nlp = dataclasses.replace(nlp, structure=None)
+    assert (nlp.structure is not None) == structured
+    lbx, ubx = nlp.bounds(0.0, 1e9)
+    x = rng.uniform(np.maximum(lbx, -1.0), np.minimum(ubx, 1.0))
+    p, lam_g = rng.uniform(-1.0, 1.0, nlp.p.numel()), rng.uniform(-1.0, 1.0, nlp.g.numel())
+    lam = ca.SX.sym("lam", nlp.g.numel())
+    lagrangian = nlp.f + ca.dot(lam, nlp.g)
+    plain = ca.Function(
+        "plain", [nlp.x, nlp.p, lam], [ca.gradient(lagrangian, nlp.x), nlp.g, ca.jacobian(nlp.g, nlp.x)]
+    )
+    out = plain(x, p, lam_g)
+    grad0, g0 = (np.asarray(ca.DM(v).full()).ravel() for v in out[:2])
+    jac0 = np.asarray(ca.DM(out[2]).full())
+    hessian = ca.Function("hessian", [nlp.x, nlp.p, lam], [ca.hessian(lagrangian, nlp.x)[0]])
+    hess0 = np.asarray(ca.DM(hessian(x, p, lam_g)).full())
+    terms, stationarity = nlp.newton_functions
+    grad1, g1, jac_nz, hess_nz = (np.asarray(ca.DM(v).full()).ravel() for v in terms(x, p, lam_g))
+    grad2, g2 = (np.asarray(ca.DM(v).full()).ravel() for v in stationarity(x, p, lam_g))
+    jac_sp = nlp.derivatives["jac_g"].sparsity_out(1)
+    hess_sp = nlp.derivatives["hess_lag"].sparsity_out(0)
+    jac1 = np.asarray(ca.DM(jac_sp, jac_nz).full())
+    upper = np.asarray(ca.DM(hess_sp, hess_nz).full())
+    hess1 = upper + upper.T - np.diag(np.diag(upper))
+
+    def close(a, b):
+        return a.shape == b.shape and np.allclose(a, b, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(b).max()))
+
+    assert np.abs(grad0).max() > 0.0 and np.abs(hess0).max() > 0.0
+    assert close(grad1, grad0) and close(grad2, grad0)
+    assert close(g1, g0) and close(g2, g0)
+    assert close(jac1, jac0) and close(hess1, hess0)
+
+
 @pytest.mark.parametrize("method", ["mppo", "smppo"])
 def test_compiled_derivatives_equal_the_interpreted_ones_bit_for_bit(short, rng, tmp_path, monkeypatch, method):
     """derivatives = "compiled" (one interval's functions as C code, methods/compiled.py) against
@@ -161,6 +208,11 @@ def test_compiled_derivatives_equal_the_interpreted_ones_bit_for_bit(short, rng,
                 assert a.sparsity() == b.sparsity()
                 assert np.array_equal(np.asarray(a.nonzeros()), np.asarray(b.nonzeros()))
                 assert np.abs(np.asarray(b.nonzeros())).max() > 0.0
+        # the real-time iterations' two (their stationarity check by its own compiled function)
+        for which in range(2):
+            ours, theirs = (nlp.newton_functions[which](x, p, lam_g) for nlp in (compiled, interpreted))
+            for a, b in zip(ours, theirs):
+                assert np.array_equal(np.asarray(a.nonzeros()), np.asarray(b.nonzeros()))
 
     def no_compiler(*args, **kwargs):
         raise AssertionError("compiled again")

@@ -400,3 +400,36 @@ def test_a_newton_plan_that_would_fix_the_end_is_converged_first(short, fixed_ti
     assert np.all(firm.x >= lbx7) and np.all(firm.x <= ubx7)
     assert np.array_equal(task.shown[8], nlp.shift(firm.x, keep=nlp.kept_end(firm.x), path_state=True))
     assert not np.allclose(firm.x, last.x, rtol=0.0, atol=1e-9)  # (the Newton plan was not converged yet)
+
+
+def test_cs_inertia_correction_stays_on_where_the_plain_factors_inertia_was_wrong():
+    """C on the reference's first 460 steps (11.5 s): from the step whose plain Newton steps
+    stalled with more negative pivots than constraints on, every warm step's factorisation is
+    inertia-corrected (solvers/kkt.py), instead of trying plain steps again at the next step
+    whenever the correction needed no shift -- which then stalled again, and the step took its
+    Newton steps twice (11 steps of these 460, 52 of the whole run, and 174 fallbacks on IPOPT
+    against 39; measured with the correction switched off so).  Measured with it: once, at
+    the switch."""
+    sc = poseopt.load_scenario("paper")
+    nlp = build_horizon_nlp(sc.robot, sc.drives, sc.mppo)
+    task = FixedTiming(nlp, sc.path, sc.timing)
+    task.max_steps = 460
+    x0 = np.concatenate([start_pose(sc, sc.robot), np.zeros(nlp.n)])
+    solver = RealTimeIteration(nlp)
+    newton, solve, log = solver.newton, solver.solve, []
+
+    def counted(*args, **kwargs):
+        log[-1]["newton"] += 1
+        return newton(*args, **kwargs)
+
+    def logged(*args):
+        log.append({"newton": 0})
+        sol = solve(*args)
+        log[-1]["inertia"] = solver.kkt.inertia
+        return sol
+
+    solver.newton, solver.solve = counted, logged
+    run_receding(nlp, solver, task, x0, label="mppo")
+    twice = [i for i, step in enumerate(log) if step["newton"] >= 2]
+    assert 1 <= len(twice) <= 2  # (the switch, and a margin)
+    assert all(step["inertia"] for step in log[twice[0] :])

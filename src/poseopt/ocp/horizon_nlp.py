@@ -21,7 +21,7 @@ from poseopt.config.settings import MPPOSettings
 from poseopt.model.drives import DriveModel
 from poseopt.model.robot import Robot
 from poseopt.ocp.collocation import Collocation
-from poseopt.ocp.structure import IntervalStructure, structured_derivatives
+from poseopt.ocp.structure import IntervalStructure, newton_terms, structured_derivatives
 
 KEEP_END = 2  # shift = "insert": the horizon's last intervals that stay at its end (HorizonNLP.shift)
 SERVO_SCALE = 1e3  # servo residuals in mm: IPOPT's tolerance then means micrometres
@@ -206,12 +206,22 @@ class HorizonNLP:
         (``benchmarks/setup_time.py``; :attr:`evaluation` says which it is).
         Without a structure (an NLP built elsewhere), from the whole f and g with ``ca.cse``.
         """
-        return {name: fun for name, fun in self._derivatives[0].items() if name != "g"}
+        return {name: self._derivatives[0][name] for name in ("grad_f", "jac_g", "hess_lag")}
 
     @property
     def constraints(self) -> ca.Function:
         """(x, p) -> g, evaluated as :attr:`derivatives` are (compiled where they are)."""
         return self._derivatives[0]["g"]
+
+    @property
+    def newton_functions(self) -> tuple[ca.Function, ca.Function]:
+        """The real-time iterations' two (``solvers/rti.py``), evaluated as :attr:`derivatives`
+        are: (x, p, lam_g) -> (the Lagrangian's gradient grad f + J' lam_g, g, the nonzeros of
+        dg/dx and of the upper triangle of the Hessian of f + lam_g' g), the same values as
+        :attr:`derivatives` give, for a Newton step; and (x, p, lam_g) -> (the Lagrangian's
+        gradient, g), to check a step's stationarity (by reverse mode: ~1/3 of the Jacobian's cost)."""
+        functions = self._derivatives[0]
+        return functions["newton_terms"], functions["stationarity"]
 
     @property
     def evaluation(self) -> str:
@@ -227,14 +237,17 @@ class HorizonNLP:
         f, g = ca.cse(self.f), ca.cse(self.g)
         lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.numel())
         opts = {"cse": True}
-        return {
+        lagrangian = f + ca.dot(lam_g, g)
+        functions = {
             "g": ca.Function("nlp_g", [x, p], [g], opts),
             "grad_f": ca.Function("nlp_grad_f", [x, p], [f, ca.gradient(f, x)], opts),
             "jac_g": ca.Function("nlp_jac_g", [x, p], [g, ca.jacobian(g, x)], opts),
             "hess_lag": ca.Function(
                 "nlp_hess_l", [x, p, lam_f, lam_g], [ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0])], opts
             ),
-        }, "interpreted"
+            "stationarity": ca.Function("rti_stationarity", [x, p, lam_g], [ca.gradient(lagrangian, x), g], opts),
+        }
+        return {**functions, "newton_terms": newton_terms(functions, x.numel(), p.numel(), g.numel())}, "interpreted"
 
     # ------------------------------------------------------------------ per-step data
     def collocation_times(self, t0: float) -> np.ndarray:

@@ -85,20 +85,30 @@ def structured_derivatives(s: IntervalStructure, compiled: bool = False) -> tupl
         [ca.triu(ca.hessian(lam_f * f_k + ca.dot(lam_k, g_k), z_sym)[0])],
         opts,
     )
+    # after a real-time iteration's step (solvers/rti.py): the Lagrangian's gradient by reverse
+    # mode (35k instructions on the KR210's interval, against its Jacobian's 84k)
+    # (lam_f = 1 built in, not an input set to 1: expanded, such a constant input would be folded
+    # into the expressions and the interpreted values differ from the compiled ones in the last bit)
+    lagrangian = f_k + ca.dot(lam_k, g_k)
+    local_grad_lag = ca.Function(
+        "interval_grad_lag", [z_sym, q_sym, lam_k], [ca.gradient(lagrangian, z_sym), g_k], opts
+    )
     x_end, q_t = s.terminal.sx_in()
     c = ca.cse(s.terminal.call([x_end, q_t])[0])
     end_grad = ca.Function("terminal_grad", [x_end, q_t], [c, ca.gradient(c, x_end)], opts)
     end_hess = ca.Function("terminal_hess", [x_end, q_t, lam_f], [ca.triu(ca.hessian(lam_f * c, x_end)[0])], opts)
 
     how = "interpreted"
-    if compiled:  # the six as C code; the horizon's functions then an MX graph over them (not expandable)
+    if compiled:  # as C code; the horizon's functions then an MX graph over them (not expandable)
         built, why = compile_functions(
-            [local_g, local_grad, local_jac, local_hess, end_grad, end_hess], "poseopt_interval"
+            [local_g, local_grad, local_jac, local_hess, end_grad, end_hess, local_grad_lag],
+            "poseopt_interval",
         )
         if built is None:
             how = f"interpreted ({why})"
         else:
-            (local_g, local_grad, local_jac, local_hess, end_grad, end_hess), how = built, why
+            (local_g, local_grad, local_jac, local_hess, end_grad, end_hess, local_grad_lag) = built
+            how = why
 
     # where each local entry goes in the horizon's (-1: a parameter, dropped)
     z_var = np.where(s.z_index < n_x, s.z_index, -1)  # (N, nz)
@@ -136,14 +146,30 @@ def structured_derivatives(s: IntervalStructure, compiled: bool = False) -> tupl
     hess_all = local_hess.map(big_n)(z, q, ca.repmat(lam_f_mx, 1, big_n), ca.reshape(lam_g_mx, m, big_n))
     hess_end = end_hess(xe, qe, lam_f_mx)
     hess_nz = ca.mtimes(hess_scatter, ca.vertcat(hess_all.nz[:], hess_end.nz[:]))
+    # after a real-time iteration's step (lam_f = 1): the Lagrangian's gradient and g
+    lag_all, lag_g = local_grad_lag.map(big_n)(z, q, ca.reshape(lam_g_mx, m, big_n))
+    grad_lag = ca.densify(ca.mtimes(grad_scatter, ca.vertcat(ca.vec(lag_all), grad_end)))
     functions = {
         "g": ca.Function("nlp_g", [x, p], [ca.vec(local_g.map(big_n)(z, q))]),  # (the real-time iterations')
         "grad_f": ca.Function("nlp_grad_f", [x, p], [f, grad]),
         "jac_g": ca.Function("nlp_jac_g", [x, p], [ca.vec(g_all), jac]),
         "hess_lag": ca.Function("nlp_hess_l", [x, p, lam_f_mx, lam_g_mx], [ca.MX(hess_sparsity, hess_nz)]),
+        "stationarity": ca.Function("rti_stationarity", [x, p, lam_g_mx], [grad_lag, ca.vec(lag_g)]),
     }
     if how.startswith("interpreted"):
         # expanded to SX: the map's N calls inlined, one flat algorithm each (as fast as the whole
         # horizon's own: C's Jacobian 0.79 ms a call expanded, 1.49 ms as the MX graph)
         functions = {name: fun.expand() for name, fun in functions.items()}
-    return functions, how
+    return {**functions, "newton_terms": newton_terms(functions, n_x, s.n_p, big_n * m)}, how
+
+
+def newton_terms(functions: dict[str, ca.Function], n_x: int, n_p: int, n_g: int) -> ca.Function:
+    """A real-time iteration's terms of one Newton step in one call, (x, p, lam_g) -> (grad f +
+    J' lam_g, g, the nonzeros of J = dg/dx, those of the upper triangle of the Hessian of f +
+    lam_g' g): an MX graph over ``functions``' grad_f, jac_g and hess_lag (the values they give;
+    one function of the interval's Jacobian and Hessian, their common terms once, was slower:
+    10.3 against 8.8 ms on the KR210's horizon)."""
+    x, p, lam = ca.MX.sym("w", n_x), ca.MX.sym("p", n_p), ca.MX.sym("lam", n_g)
+    grad_f, (g, jac) = functions["grad_f"](x, p)[1], functions["jac_g"](x, p)
+    hess = functions["hess_lag"](x, p, 1.0, lam)
+    return ca.Function("rti_terms", [x, p, lam], [grad_f + ca.mtimes(jac.T, lam), g, jac.nz[:], hess.nz[:]])

@@ -109,10 +109,10 @@ class BarrierKKT:
             exact = sp.csc_matrix((base.data.copy(), base.indices, base.indptr), shape=base.shape)
             exact.data[self.at["diag_x"]] += delta - PRIMAL_REG
             exact.data[self.at["diag_g"]] += diag_g * self.equality
-            diagonal = exact.diagonal()
+            diagonal, exact_t = exact.diagonal(), exact.T  # (U' once: a new matrix object each time)
 
             def residual(x: np.ndarray) -> np.ndarray:  # (the upper triangle stored: K x = U x + U' x - diag(U) x)
-                return rhs - (exact @ x + exact.T @ x - diagonal * x)
+                return rhs - (exact @ x + exact_t @ x - diagonal * x)
 
             r = residual(step)
             target = REFINED * np.abs(rhs).max()
@@ -141,10 +141,10 @@ class BarrierKKT:
         block is shifted by delta_w I, from INERTIA_FIRST up by INERTIA_GROWTH until the inertia
         is right, as IPOPT does -- where the last factorisation needed a shift, a third of it is
         tried first (on the KR210 nearly every step needs one: 2.5 factorisations an iteration
-        from 0, 1.5 so, still ~1.5 with the two settings below).  (The planar reference's steps hardly
-        ever diverge: its results are those of the plain steps, which its C and D were measured
-        and tested with; checking the inertia at every step changed them by 0.02-0.1 % and made
-        D stop short of the end of a path left at full feed.)  D's feed reward -lambda sd^2 makes
+        from 0, 1.5 so, still ~1.5 with the two settings below).  (D's steps on the planar reference
+        hardly ever diverge: its results are those of the plain steps, which it was measured and
+        tested with; checking the inertia at every step made D stop short of the end of a path
+        left at full feed.)  D's feed reward -lambda sd^2 makes
         its Hessian indefinite along the feed by design and a shift damps that very decision, so
         D's corrected steps are applied only once stationary to the rti module's
         CORRECTED_DUAL_TOL.
@@ -161,7 +161,13 @@ class BarrierKKT:
         a step on most of the path.  `python benchmarks/step_breakdown.py --scenario kr210 --steps
         700`, the median step: 133.0 ms at 1e-8, 60.8 ms at 1e-6, 52.7 at 1e-5, 54.1 at 1e-4; but at
         1e-5 C on the short KR210 arc of the tests (10 intervals of 50 ms) fell back on IPOPT at 8
-        of 46 steps (1 at 1e-8, 1e-7 and 1e-6) and spent 2.9 % more, so 1e-6.  The first shift
+        of 46 steps (1 at 1e-8, 1e-7 and 1e-6) and spent 2.9 % more, so 1e-6.  Where that
+        regularisation alone gives the right inertia (no shift) and the plain factors' was wrong,
+        the correction stays on: switched off, C's next step stalled on the plain factors and took
+        its Newton steps again corrected (``RealTimeIteration._inertia_wrong``).  On the planar
+        reference C's correction is then on from its first such step for the rest of the run
+        (1406 of 1737 warm steps; off, as in poseopt 0.5.4: 174 fallbacks on IPOPT against 39,
+        1.4-1.7x the CPU time in the loop, the same energy to 2e-5).  The first shift
         tried, a third of the last one, is at least INERTIA_MIN = 3e-6: below ~1e-6 the matrix is
         singular to rounding along that direction and the counts go wrong, off by one or by
         thousands (the first 300 steps at the default horizon: 221 of 632 factorisations; on a
@@ -194,7 +200,9 @@ class BarrierKKT:
                     return 0.0
                 if self.factor.negative_pivots == len(diag_g):
                     self.last_delta = delta
-                    self.inertia = delta > 0.0  # (no shift needed: plain steps again from the next one)
+                    # no shift needed: plain steps again from the next one -- but for C's where the
+                    # plain factors' inertia was wrong, which the dual regularisation alone mended
+                    self.inertia = delta > 0.0 or (tuned and self.plain_inertia_wrong)
                     return delta
                 delta = max(INERTIA_FIRST, self.last_delta / 3.0) if delta == 0.0 else INERTIA_GROWTH * delta
                 if delta > INERTIA_MAX:

@@ -99,18 +99,10 @@ class RealTimeIteration:
     @staticmethod
     def _functions(nlp: HorizonNLP) -> tuple[ca.Function, ca.Function, ca.Function]:
         """(w, p, lam) -> (grad of the Lagrangian, g, the nonzeros of dg/dw, those of the upper
-        triangle of its Hessian), one call a Newton step; and (w, p) -> g.  An MX graph over the
-        NLP's own derivative functions (the ones IPOPT gets), so nothing is derived twice; g is the
-        NLP's own too (compiled where the derivatives are)."""
-        d = nlp.derivatives
-        x, p = ca.MX.sym("w", nlp.x.numel()), ca.MX.sym("p", nlp.p.numel())
-        lam = ca.MX.sym("lam", nlp.g.numel())
-        grad_f = d["grad_f"](x, p)[1]
-        g, jac = d["jac_g"](x, p)
-        hess = d["hess_lag"](x, p, 1.0, lam)
-        terms = ca.Function("rti_terms", [x, p, lam], [grad_f + ca.mtimes(jac.T, lam), g, jac.nz[:], hess.nz[:]])
-        # after a step, for the check: the Lagrangian's gradient and g without the Hessian (C: ~1 of ~3 ms)
-        stationarity = ca.Function("rti_stationarity", [x, p, lam], [grad_f + ca.mtimes(jac.T, lam), g])
+        triangle of its Hessian), one call a Newton step; (w, p) -> g; and (w, p, lam) -> (grad of
+        the Lagrangian, g) for the check after a step: the NLP's own (``HorizonNLP.newton_functions``,
+        compiled where its derivatives are)."""
+        terms, stationarity = nlp.newton_functions
         return terms, nlp.constraints, stationarity
 
     # ------------------------------------------------------------------ a step
