@@ -20,7 +20,7 @@ from poseopt.ocp.collocation import Collocation
 from poseopt.ocp.horizon_nlp import COST_SCALE, held_at_rest
 from poseopt.ocp.transcription import build_horizon_nlp
 from poseopt.solvers.base import SolveStatus
-from poseopt.solvers.ipopt import IpoptSolver
+from poseopt.solvers.ipopt import RETRY_BOUND_PUSH, IpoptSolver
 from poseopt.solvers.rti import RTI_STATUS
 
 SETTINGS = {"horizon": 8, "h": 0.05, "degree": 3}
@@ -363,23 +363,25 @@ class _MonotoneFails(IpoptSolver):
 
     def _solve(self, solver, *args):
         sol = super()._solve(solver, *args)
-        if solver is self._solvers.get((True, "monotone")):
+        if any(solver is fun for key, fun in self._solvers.items() if key[:2] == (True, "monotone")):
             return dataclasses.replace(sol, status=SolveStatus.FAILED, detail="Injected_Failure")
         return sol
 
 
 def test_a_failed_monotone_warm_solve_is_redone_with_the_adaptive_barrier(short):
-    """Each failed monotone warm solve is redone from the same start with IPOPT's adaptive update
-    before any cold retry: the run is then exactly the run with the adaptive update throughout."""
+    """Each failed monotone warm solve is redone from the same start with IPOPT's adaptive update,
+    its variables and multipliers moved RETRY_BOUND_PUSH inside their bounds, before any cold
+    retry: the run is then exactly the run with the adaptive update and that push throughout."""
     robot = short.robot
     x0 = np.concatenate([start_pose(short, robot), np.zeros(robot.n)])
     runs = []
-    for barrier, solver_class in (("monotone", _MonotoneFails), ("adaptive", IpoptSolver)):
+    pushed = {"warm_start_bound_push": RETRY_BOUND_PUSH, "warm_start_mult_bound_push": RETRY_BOUND_PUSH}
+    for barrier, solver_class, options in (("monotone", _MonotoneFails, None), ("adaptive", IpoptSolver, pushed)):
         settings = dataclasses.replace(short.mppo, warm_mu_strategy=barrier)
         nlp = build_horizon_nlp(robot, short.drives_for(robot), settings)
         task = FixedTiming(nlp, short.path, short.timing)
         task.max_steps = 12
-        runs.append(run_receding(nlp, solver_class(nlp), task, x0))
+        runs.append(run_receding(nlp, solver_class(nlp, options), task, x0))
     redone, adaptive = runs
     assert (
         redone.stats.barrier_retried == 11 and adaptive.stats.barrier_retried == 0

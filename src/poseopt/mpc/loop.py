@@ -206,7 +206,9 @@ class RecedingHorizon:
                 )
                 if not sol.success and not self.ctrl_c.requested:  # retried once from a cold guess
                     stats.retried += 1
+                    redone = sol.barrier_retried  # (counted with the step's solution)
                     sol = cold = solver.solve(cold_guess(), p, lbx, ubx)
+                    sol.barrier_retried = sol.barrier_retried or redone
             else:
                 sol = solver.solve(cold_guess(), p, lbx, ubx)
             if not sol.success and not self.ctrl_c.requested and self.task.relax(t0):  # rest later, if that helps

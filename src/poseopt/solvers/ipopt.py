@@ -20,6 +20,12 @@ from poseopt.solvers.base import Solution, SolveStatus
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")  # IPOPT's return statuses of a solution
 INFEASIBLE = "Infeasible_Problem_Detected"  # IPOPT's status for an NLP it found (locally) infeasible
 ABANDONED = ("Invalid_Number_Detected", "NonIpopt_Exception_Thrown", "Unrecoverable_Exception", "Internal_Error")
+WARM_BOUND_PUSH = 1e-9  # how far inside its bounds a warm start's variables and multipliers are moved
+# ... on the retry of a failed warm solve: with 1e-9, C's warm solve at step 1371 of kr210 crawled
+# along at step lengths of 0.5-5 % (the filter line search backtracking 6-8 times an iteration),
+# 200 monotone and 200 adaptive iterations without converging (102 s), before a cold retry;
+# with 1e-6 the adaptive update converges in 33 iterations (12.6 s), the monotone one in 21
+RETRY_BOUND_PUSH = 1e-6
 
 
 def ipopt_status(detail: str, x: np.ndarray) -> SolveStatus:
@@ -64,21 +70,21 @@ class IpoptSolver:
         self.options = dict(options or {})  # given options win over the warm and cold defaults below
         self._solvers: dict[tuple[bool, str], ca.Function] = {}
 
-    def _solver(self, warm: bool, barrier: str | None = None) -> ca.Function:
-        """Warm starts (primal and dual from the shifted solution; IPOPT's barrier update
-        ``barrier``, default the settings' ``warm_mu_strategy``) and cold starts (a larger budget:
-        from a rough guess IPOPT creeps along a nearly flat, indefinite direction for hundreds of
-        iterations before it converges)."""
+    def _solver(self, warm: bool, barrier: str | None = None, push: float = WARM_BOUND_PUSH) -> ca.Function:
+        """Warm starts (primal and dual from the shifted solution, moved ``push`` inside their
+        bounds; IPOPT's barrier update ``barrier``, default the settings' ``warm_mu_strategy``) and
+        cold starts (a larger budget: from a rough guess IPOPT creeps along a nearly flat,
+        indefinite direction for hundreds of iterations before it converges)."""
         barrier = barrier or self.nlp.settings.warm_mu_strategy
-        key = (warm, barrier if warm else "")
+        key = (warm, barrier if warm else "", push if warm else 0.0)
         if key not in self._solvers:
             opts = dict(self.base)
             if warm:
                 opts.update(
                     {
                         "warm_start_init_point": "yes",
-                        "warm_start_bound_push": 1e-9,
-                        "warm_start_mult_bound_push": 1e-9,
+                        "warm_start_bound_push": push,
+                        "warm_start_mult_bound_push": push,
                         "mu_init": self.nlp.settings.warm_mu_init,
                         "mu_strategy": barrier,
                     }
@@ -120,7 +126,8 @@ class IpoptSolver:
         """One solve.  A warm start with the monotone barrier update that fails is redone from the
         same start with IPOPT's adaptive update (which is slower -- ~24 instead of ~11 iterations a
         step on the reference -- but was seen to converge where the monotone one did not, near the
-        task's end), before the loop falls back on a cold retry."""
+        task's end), its variables and multipliers moved RETRY_BOUND_PUSH inside their bounds, before
+        the loop falls back on a cold retry."""
         warm = lam_x is not None and lam_g is not None
         sol = self._solve(self._solver(warm), guess, p, lbx, ubx, lam_x, lam_g)
         if (
@@ -129,7 +136,8 @@ class IpoptSolver:
             and self.nlp.settings.warm_mu_strategy == "monotone"
             and "mu_strategy" not in self.options
         ):
-            again = self._solve(self._solver(True, "adaptive"), guess, p, lbx, ubx, lam_x, lam_g)
+            retry = self._solver(True, "adaptive", RETRY_BOUND_PUSH)
+            again = self._solve(retry, guess, p, lbx, ubx, lam_x, lam_g)
             again.iterations += sol.iterations
             again.seconds += sol.seconds
             again.barrier_retried = True
