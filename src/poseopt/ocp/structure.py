@@ -86,9 +86,9 @@ def structured_derivatives(s: IntervalStructure, compiled: bool = False) -> tupl
         opts,
     )
     # after a real-time iteration's step (solvers/rti.py): the Lagrangian's gradient by reverse
-    # mode (35k instructions on the KR210's interval, against its Jacobian's 84k)
-    # (lam_f = 1 built in, not an input set to 1: expanded, such a constant input would be folded
-    # into the expressions and the interpreted values differ from the compiled ones in the last bit)
+    # mode (35k instructions on the KR210's interval, against its Jacobian's 84k); lam_f = 1 built
+    # in, not an input set to 1, which expanding folds in: the interpreted values would then differ
+    # from the compiled ones in the last bit
     lagrangian = f_k + ca.dot(lam_k, g_k)
     local_grad_lag = ca.Function(
         "interval_grad_lag", [z_sym, q_sym, lam_k], [ca.gradient(lagrangian, z_sym), g_k], opts

@@ -23,7 +23,7 @@ ABANDONED = ("Invalid_Number_Detected", "NonIpopt_Exception_Thrown", "Unrecovera
 WARM_BOUND_PUSH = 1e-9  # how far inside its bounds a warm start's variables and multipliers are moved
 # ... on the retry of a failed warm solve: with 1e-9, C's warm solve at step 1371 of kr210 crawled
 # along at step lengths of 0.5-5 % (the filter line search backtracking 6-8 times an iteration),
-# 200 monotone and 200 adaptive iterations without converging (102 s), before a cold retry;
+# 200 monotone and 200 adaptive iterations without converging (86-102 s), before a cold retry;
 # with 1e-6 the adaptive update converges in 33 iterations (12.6 s), the monotone one in 21
 RETRY_BOUND_PUSH = 1e-6
 
@@ -68,7 +68,7 @@ class IpoptSolver:
             "perturb_always_cd": "yes" if s.kkt_regularization == "always" else "no",
         }
         self.options = dict(options or {})  # given options win over the warm and cold defaults below
-        self._solvers: dict[tuple[bool, str], ca.Function] = {}
+        self._solvers: dict[tuple[bool, str, float], ca.Function] = {}  # (warm, barrier, push)
 
     def _solver(self, warm: bool, barrier: str | None = None, push: float = WARM_BOUND_PUSH) -> ca.Function:
         """Warm starts (primal and dual from the shifted solution, moved ``push`` inside their
