@@ -396,6 +396,37 @@ def test_a_failed_monotone_warm_solve_is_redone_with_the_adaptive_barrier(short)
     assert all(a > b for a, b in zip(redone.stats.iterations[1:], adaptive.stats.iterations[1:]))  # both solves counted
 
 
+class _StepFailsWarm(IpoptSolver):
+    """IPOPT, except that both warm solves of the ``step``-th solve (monotone and its adaptive
+    retry) report a failure: the loop then retries the step from a cold guess."""
+
+    def __init__(self, nlp, step):
+        super().__init__(nlp)
+        self.calls, self.step, self.failing = 0, step, False
+
+    def solve(self, guess, p, lbx, ubx, lam_x=None, lam_g=None):
+        self.calls += 1
+        self.failing = self.calls == self.step and lam_x is not None
+        return super().solve(guess, p, lbx, ubx, lam_x, lam_g)
+
+    def _solve(self, solver, *args):
+        sol = super()._solve(solver, *args)
+        return dataclasses.replace(sol, status=SolveStatus.FAILED, detail="Injected_Failure") if self.failing else sol
+
+
+def test_a_barrier_retry_is_counted_when_its_step_is_then_retried_cold(short):
+    """barrier_retried_steps counts a warm solve redone with the adaptive update also where that
+    failed too and the step's solution came from the cold retry."""
+    robot = short.robot
+    nlp = build_horizon_nlp(robot, short.drives_for(robot), short.mppo)
+    task = FixedTiming(nlp, short.path, short.timing)
+    task.max_steps = 6
+    solver = _StepFailsWarm(nlp, step=4)
+    run = run_receding(nlp, solver, task, np.concatenate([start_pose(short, robot), np.zeros(robot.n)]))
+    assert run.stats.retried == 1 and run.stats.barrier_retried == 1
+    assert run.stats.fallback_steps == [] and set(run.stats.status) == {"Solve_Succeeded"}
+
+
 class _RestTooSoon(IpoptSolver):
     """IPOPT, except that every solve reports infeasible while rest is required before ``until``."""
 
