@@ -7,6 +7,9 @@ the end phase's choice, with each variant's relative change against the unpertur
 
     python benchmarks/robustness.py                       # the reference scenario, C and D (about 6 min)
     python benchmarks/robustness.py SCENARIO --methods mppo smppo mppo-3joint --jobs 2
+
+On a 3-D cell (``kr210``) the inputs perturbed are the track carriage's mass and the workpiece
+frame's origin (x + 1e-9 m).
 """
 
 from __future__ import annotations
@@ -24,6 +27,15 @@ def _variants(scenario: str) -> dict[str, str]:
     import poseopt
 
     sc = poseopt.load_scenario(scenario)
+    if sc.chain is None:  # a 3-D cell: its track's carriage, and the workpiece frame moved along x
+        mass = sc.cell.cell.track.carriage.mass
+        frame = sc.path_spec["frame"]
+        origin = [frame["origin"][0] + 1e-9, *frame["origin"][1:]]
+        return {
+            "as is": "",
+            "carriage mass x (1 + 1e-9)": f"[robot.track]\nmass = {mass * (1 + 1e-9)!r}\n",
+            "workpiece frame x + 1e-9 m": f"[path]\nframe = {{ origin = {origin!r}, rpy = {list(frame['rpy'])!r} }}\n",
+        }
     cart = next(b for b in sc.chain.bodies if b.joint == sc.chain.joints[0].name)
     first = sc.chain.joints[0].name
     start = dict(sc.start)
@@ -38,7 +50,7 @@ def _variants(scenario: str) -> dict[str, str]:
 
 def _run(folder: Path, scenario: str, lines: str, method: str) -> dict:
     folder.mkdir(parents=True, exist_ok=True)
-    base = scenario if scenario == "paper" else str(Path(scenario).resolve())
+    base = str(Path(scenario).resolve()) if Path(scenario).is_file() else scenario  # (a file, or a built-in name)
     (folder / "s.toml").write_text(f'base = "{base}"\n{lines}')
     out = folder / method
     subprocess.run(
