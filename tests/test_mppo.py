@@ -26,6 +26,16 @@ from poseopt.solvers.rti import RTI_STATUS
 SETTINGS = {"horizon": 8, "h": 0.05, "degree": 3}
 
 
+def _horizon_nlp(short, method: str, **changes):
+    """C's (``method`` "mppo") or D's ("smppo", at SETTINGS) horizon NLP of the short scenario,
+    with the settings ``changes``."""
+    robot = short.robot
+    if method == "smppo":
+        settings = dataclasses.replace(short.smppo, **{**SETTINGS, **changes})
+        return build_horizon_nlp(robot, short.drives_for(robot), settings, short.path)
+    return build_horizon_nlp(robot, short.drives_for(robot), dataclasses.replace(short.mppo, **changes))
+
+
 @pytest.mark.parametrize("degree", [1, 2, 3, 4, 5])
 def test_collocation_differentiates_and_integrates_polynomials_exactly(degree):
     col = Collocation(degree)
@@ -88,13 +98,8 @@ def test_the_solvers_derivative_functions_match_casadis_own(short, rng, method, 
     horizon's plain f and g, and the Hessian's symmetry of the Lagrangian's curvature: the upper triangle mirrored must
     equal the full Hessian.  Random x, p and multipliers, so every coupling between intervals (the
     start state, the last control in the smoothing term, u_prev scaled) and the terminal cost count."""
-    robot = short.robot
-    if method == "smppo":
-        settings = dataclasses.replace(short.smppo, **{**SETTINGS, "horizon": horizon})
-        nlp = build_horizon_nlp(robot, short.drives_for(robot), settings, short.path)
-    else:
-        settings = dataclasses.replace(short.mppo, horizon=horizon, formulation=formulation)
-        nlp = build_horizon_nlp(robot, short.drives_for(robot), settings)
+    own = {} if method == "smppo" else {"formulation": formulation}  # (D has one formulation)
+    nlp = _horizon_nlp(short, method, horizon=horizon, **own)
     assert nlp.structure is not None
     lbx, ubx = nlp.bounds(0.0, 1e9)
     x = rng.uniform(np.maximum(lbx, -1.0), np.minimum(ubx, 1.0))
@@ -137,12 +142,7 @@ def test_the_real_time_iterations_functions_match_casadis_own(short, rng, method
     Jacobian's and the Hessian's nonzeros, lam_f = 1) and the stationarity check's (the gradient,
     by reverse mode, and g) -- against CasADi's derivatives of the whole horizon's plain f and g,
     from the interval structure and, for an NLP without one, from the whole f and g."""
-    robot = short.robot
-    if method == "smppo":
-        settings = dataclasses.replace(short.smppo, **{**SETTINGS, "horizon": 3})
-        nlp = build_horizon_nlp(robot, short.drives_for(robot), settings, short.path)
-    else:
-        nlp = build_horizon_nlp(robot, short.drives_for(robot), dataclasses.replace(short.mppo, horizon=3))
+    nlp = _horizon_nlp(short, method, horizon=3)
     if not structured:
         nlp = dataclasses.replace(nlp, structure=None)
     assert (nlp.structure is not None) == structured
@@ -184,14 +184,9 @@ def test_compiled_derivatives_equal_the_interpreted_ones_bit_for_bit(short, rng,
     doubles, not just close ones; a second NLP loads the library from the cache folder instead
     of compiling; and with a failing C compiler, or none, the NLP is interpreted and says why."""
     monkeypatch.setenv("POSEOPT_CACHE", str(tmp_path / "cache"))
-    robot = short.robot
 
     def nlp_with(derivatives: str):
-        if method == "smppo":
-            settings = dataclasses.replace(short.smppo, **{**SETTINGS, "horizon": 3, "derivatives": derivatives})
-            return build_horizon_nlp(robot, short.drives_for(robot), settings, short.path)
-        settings = dataclasses.replace(short.mppo, horizon=3, derivatives=derivatives)
-        return build_horizon_nlp(robot, short.drives_for(robot), settings)
+        return _horizon_nlp(short, method, horizon=3, derivatives=derivatives)
 
     compiled, interpreted = nlp_with("compiled"), nlp_with("interpreted")
     assert compiled.evaluation == "compiled" and interpreted.evaluation == "interpreted"

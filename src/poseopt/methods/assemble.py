@@ -76,7 +76,7 @@ def assemble(
         "end_phase_solve_s": stats.end_phase_seconds,  # {"first_step", "all"} (timing: differs from run to run)
         "solver_status": dict(stats.status),
         "retried_steps": stats.retried,
-        "barrier_retried_steps": stats.barrier_retried,  # warm solves redone with IPOPT's adaptive barrier update
+        "barrier_retried_steps": stats.barrier_retried,  # steps with a warm solve redone with the adaptive barrier
         "fallback_cold_starts": stats.fallback_cold_starts,  # steps after a fallback, started cold only
         "infeasible_waited_steps": stats.infeasible_waited,  # fallback steps unsolved after an infeasible one
         "rest_relaxed": stats.rest_relaxed,  # times rest after the path was required later to stay feasible

@@ -183,7 +183,14 @@ class RecedingHorizon:
     ) -> Solution:
         """This step's solution: warm, with a cold retry, with rest relaxed where that helps, and at
         the end phase's first step (the task's end within the horizon) the chosen plan."""
-        solver, stats, previous, x = self.solver, self.result.stats, self.previous, self.x
+        stats, previous, x = self.result.stats, self.previous, self.x
+        redone = False  # a warm solve of this step redone with IPOPT's adaptive barrier, whichever solution it keeps
+
+        def solve(*args: np.ndarray | None) -> Solution:
+            nonlocal redone
+            result = self.solver.solve(*args)
+            redone = redone or result.barrier_retried
+            return result
 
         def cold_guess() -> np.ndarray:
             return self.task.cold_guess(self.terms, x, t0)
@@ -193,10 +200,10 @@ class RecedingHorizon:
             if previous is not None and self.offset > 0:  # the last step applied a fallback: start cold (the
                 # warm start would be the plan that just failed, shifted once more)
                 stats.fallback_cold_starts += 1
-                sol = cold = solver.solve(cold_guess(), p, lbx, ubx)
+                sol = cold = solve(cold_guess(), p, lbx, ubx)
             elif previous is not None:  # warm start: the last plan, shifted to this step
                 shifts = self.offset + 1
-                sol = solver.solve(
+                sol = solve(
                     plan,
                     p,
                     lbx,
@@ -206,15 +213,13 @@ class RecedingHorizon:
                 )
                 if not sol.success and not self.ctrl_c.requested:  # retried once from a cold guess
                     stats.retried += 1
-                    redone = sol.barrier_retried  # (counted with the step's solution)
-                    sol = cold = solver.solve(cold_guess(), p, lbx, ubx)
-                    sol.barrier_retried = sol.barrier_retried or redone
+                    sol = cold = solve(cold_guess(), p, lbx, ubx)
             else:
-                sol = solver.solve(cold_guess(), p, lbx, ubx)
+                sol = solve(cold_guess(), p, lbx, ubx)
             if not sol.success and not self.ctrl_c.requested and self.task.relax(t0):  # rest later, if that helps
                 stats.rest_relaxed += 1
                 p, lbx, ubx = self.task.step(x, t0, self.u_prev, plan)
-                sol = solver.solve(plan if plan is not None else cold_guess(), p, lbx, ubx)
+                sol = solve(plan if plan is not None else cold_guess(), p, lbx, ubx)
                 cold = None  # (other bounds now)
             if (
                 not stats.end_phase_start
@@ -229,9 +234,10 @@ class RecedingHorizon:
         if not sol.success and previous is not None and self.offset == 0:
             # a fallback on a real-time iteration's plan: firmed up if feasible only in part
             with self.ctrl_c.abortable():
-                self.previous = solver.firm_up(previous) or previous
+                self.previous = self.solver.firm_up(previous) or previous
             if self.ctrl_c.requested:
                 raise _InterruptedError
+        sol.barrier_retried = sol.barrier_retried or redone  # (counted with the step)
         return sol
 
     def _start_end_phase(

@@ -20,7 +20,7 @@ class RunStats:
     step_cpu_seconds: list[float] = field(default_factory=list)  # its CPU time (not changed by sharing the cores)
     iterations: list[int] = field(default_factory=list)  # the solver's iterations of each solved step
     rest_relaxed: int = 0  # times the rest requirement was moved later to stay feasible [rest_relaxed]
-    barrier_retried: int = 0  # warm solves redone with IPOPT's adaptive barrier [barrier_retried_steps]
+    barrier_retried: int = 0  # steps with a warm solve redone with IPOPT's adaptive barrier [barrier_retried_steps]
     fallback_cold_starts: int = 0  # steps after a fallback, solved from a cold guess only [fallback_cold_starts]
     infeasible_waited: int = 0  # fallback steps applied unsolved after an infeasible step [infeasible_waited_steps]
     end_checked: int = 0  # Newton-step plans converged before they fixed the end time (sMPPO) [rti_end_checks]
