@@ -6,13 +6,14 @@ as before), and what one call of each costs afterwards.
 usage: python benchmarks/setup_time.py [--calls K] [--flat]
 
 For C (5 and 3 joints) and D on the reference scenario (N_h = 65, n_c = 4): the seconds to build
-``HorizonNLP.derivatives``, the median of K calls (default 30) of ``grad_f``, ``jac_g`` and
-``hess_lag`` at one random point (through CasADi's buffers, as IPOPT and the real-time iterations
-call them), and the largest difference to the first row's.  Rows: ``interpreted`` (CasADi's
-interpreter), ``compiled`` (C code, compiled into an empty cache folder: the set-up includes the
-compiler's time), ``cached`` (the same, loaded from the cache), and with ``--flat`` the
-whole-horizon derivatives (they are the same functions: test_mppo.py checks them against
-CasADi's own).  Wall times on a shared machine: compare rows of one run.
+``HorizonNLP.derivatives``, the median of K calls (default 30) of ``grad_f``, ``jac_g``,
+``hess_lag`` and the real-time iterations' stationarity check (``HorizonNLP.newton_functions``:
+the Lagrangian's gradient by reverse mode, and g) at one random point (through CasADi's buffers,
+as IPOPT and the real-time iterations call them), and the largest difference to the first row's.
+Rows: ``interpreted`` (CasADi's interpreter), ``compiled`` (C code, compiled into an empty cache
+folder: the set-up includes the compiler's time), ``cached`` (the same, loaded from the cache),
+and with ``--flat`` the whole-horizon derivatives (they are the same functions: test_mppo.py
+checks them against CasADi's own). Wall times on a shared machine: compare rows of one run.
 """
 
 from __future__ import annotations
@@ -38,8 +39,14 @@ def measure(nlp, calls: int, rng: np.random.Generator) -> tuple[float, dict[str,
     x = rng.uniform(np.maximum(lbx, -1.0), np.minimum(ubx, 1.0))
     p, lam = rng.uniform(-1.0, 1.0, nlp.p.numel()), rng.uniform(-1.0, 1.0, nlp.g.numel())
     times, values = {}, {}
-    for name, args in (("grad_f", (x, p)), ("jac_g", (x, p)), ("hess_lag", (x, p, 1.0, lam))):
-        call = BufferedCall(fns[name])
+    functions = {**fns, "stationarity": nlp.newton_functions[1]}
+    for name, args in (
+        ("grad_f", (x, p)),
+        ("jac_g", (x, p)),
+        ("hess_lag", (x, p, 1.0, lam)),
+        ("stationarity", (x, p, lam)),
+    ):
+        call = BufferedCall(functions[name])
         seconds = []
         for _ in range(calls):
             t = time.perf_counter()
@@ -61,9 +68,8 @@ def main() -> None:
         ("C 3-joint", lambda **kw: build_horizon_nlp(three, sc.drives_for(three), dataclasses.replace(sc.mppo, **kw))),
         ("D", lambda **kw: build_horizon_nlp(sc.robot, sc.drives, dataclasses.replace(sc.smppo, **kw), sc.path)),
     ]
-    print(
-        f"{'method':10s} {'derivatives':12s} {'set-up':>8s} {'grad_f':>9s} {'jac_g':>9s} {'hess_lag':>9s}  difference"
-    )
+    header = f"{'method':10s} {'derivatives':12s} {'set-up':>8s} {'grad_f':>9s} {'jac_g':>9s} {'hess_lag':>9s}"
+    print(header + f" {'stationarity':>12s}  difference")
     os.environ["POSEOPT_CACHE"] = tempfile.mkdtemp(prefix="poseopt-cache-")  # empty: the first build compiles
     for label, build in cases:
         rows = [("interpreted", build(derivatives="interpreted")), ("compiled", build()), ("cached", build())]
@@ -81,7 +87,7 @@ def main() -> None:
             how = f" ({nlp.evaluation})" if nlp.evaluation.startswith("interpreted (") else ""
             print(
                 f"{label:10s} {name:12s} {setup:7.2f}s "
-                + " ".join(f"{times[k]:7.2f}ms" for k in times)
+                + " ".join(f"{times[k]:{10 if k == 'stationarity' else 7}.2f}ms" for k in times)
                 + f"  {diff:.1e} (relative){how}",
                 flush=True,
             )
