@@ -18,6 +18,7 @@ import tomllib
 from importlib import metadata
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pytest
 from conftest import kr210_arc, short_kr210
@@ -252,8 +253,9 @@ def test_c_holds_the_tcp_and_the_tool_axis_at_its_collocation_points(arc_c):
 
 
 def test_the_inertia_corrected_factors_count_the_kkt_matrixs_inertia_right(arc_c):
-    """On the KR210 the reduced Hessian of a warm step has one negative eigenvalue of ~-2e-6 (a6
-    spinning up at the horizon's end), which the smallest shift tried, INERTIA_MIN, removes. There
+    """On the KR210 without the loss floor the reduced Hessian of a warm step had one negative
+    eigenvalue of ~-2e-6 (a6 spinning up at the horizon's end), which the smallest shift tried,
+    INERTIA_MIN, removes; these are the arc's systems with the floor. There
     the factorisation (the equalities' diagonal INERTIA_DUAL_REG) must succeed and count the
     matrix's inertia as a dense eigen-decomposition does, n positive and m negative (at the 1e-8
     of the plain steps QDLDL met exact zero pivots there, and the shifts grew to 1e-3 ... 4e-2); and
@@ -380,3 +382,48 @@ def test_a_urdf_without_efforts_needs_them(tmp_path):
     )
     assert done.returncode == 2
     assert "robot.efforts.shoulder_pan_joint: needs an effort limit" in done.stderr.strip().splitlines()[0]
+
+
+def test_the_loss_floor_prices_the_spindle_axis_and_costs_what_it_says(arc_c, tmp_path):
+    """The reference drives (K_a = 1e-5 on every joint) lose 1e-4 W at a6's max effort (3.3 N m),
+    1.2 W at a5's, 0.27 W at a4's, against a2's 1.4 kW: without the loss floor the spindle's turn
+    about its own axis costs nothing the cost can see, and C swung a6 through its range.
+    1. The weights: (10 W - that loss) / tau_max^2 for a4, a5 and a6, none for the track and
+       a1-a3 (kilowatts) nor for any drive of the planar reference (the floor changes nothing there).
+    2. The horizon cost with the floor less the cost without it is the floor's own Radau
+       quadrature, sum_k sum_j h b_j sum_i w_i tau_ij^2, at a random point.
+    3. On the arc, C with the floor turns a6 less than half as far as without it, for an energy
+       spent within 0.1 % of the run without it."""
+    import dataclasses
+
+    from poseopt.ocp.horizon_nlp import COST_SCALE
+    from poseopt.ocp.transcription import build_horizon_nlp, loss_floor_weights
+
+    scenario, with_floor, _ = arc_c
+    robot, drives = scenario.robot, scenario.drives_for(scenario.robot)
+    assert scenario.mppo.loss_floor == 10.0
+    weights = loss_floor_weights(drives, robot.max_effort, 10.0)
+    full = 1e-5 * robot.max_effort**2  # [W] each drive's loss at its max effort
+    floored = np.array([name in ("joint_a4", "joint_a5", "joint_a6") for name in robot.names])
+    assert np.allclose(weights, np.where(floored, (10.0 - full) / robot.max_effort**2, 0.0), rtol=1e-12, atol=0)
+    assert np.all(full[floored] < 1.5) and np.all(full[~floored] > 300.0)
+    paper = poseopt.load_scenario("paper")
+    assert not loss_floor_weights(paper.drives_for(paper.robot), paper.robot.max_effort, 10.0).any()
+
+    costs = []
+    for floor in (10.0, 0.0):
+        nlp = build_horizon_nlp(robot, drives, dataclasses.replace(scenario.mppo, loss_floor=floor))
+        costs.append(ca.Function("f", [nlp.x, nlp.p], [nlp.f / COST_SCALE]))
+    rng = np.random.default_rng(3)
+    x, p = rng.uniform(-1.0, 1.0, nlp.x.numel()), rng.uniform(-1.0, 1.0, nlp.p.numel())
+    d, n, h = nlp.settings.degree, robot.n, nlp.settings.h
+    blocks = x.reshape(nlp.N, nlp.per_interval)[:, d * 2 * n :].reshape(nlp.N, d, n) * robot.max_effort
+    quadrature = sum(h * nlp.colloc.B[j] * (blocks[:, j] ** 2 @ weights).sum() for j in range(d))
+    assert float(costs[0](x, p) - costs[1](x, p)) == pytest.approx(quadrature, rel=1e-9)
+
+    without = poseopt.run(kr210_arc(tmp_path, "loss_floor = 0.0"), "mppo")
+    a6 = robot.names.index("joint_a6")
+    turned = [np.abs(np.diff(r.trajectory.q[:, a6])).sum() for r in (with_floor, without)]
+    assert turned[0] < 0.5 * turned[1], turned
+    spent = [r.evaluation.energy_J - r.evaluation.energy_potential_change_J for r in (with_floor, without)]
+    assert spent[0] == pytest.approx(spent[1], rel=1e-3)

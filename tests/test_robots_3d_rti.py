@@ -1,6 +1,9 @@
-"""C's real-time iterations on the KR210 at its own horizon (65 x 25 ms, degree 4): the KKT
-matrices of its plain Newton steps have the wrong inertia, and the steps are taken with the
-inertia correction instead of falling back on IPOPT (solvers/rti.py, solvers/kkt.py)."""
+"""C's real-time iterations on the KR210 at its own horizon (65 x 25 ms, degree 4).  Without the
+loss floor (``loss_floor = 0``: the cost of eq. 5.18 alone, in which a6's drive loses 1e-4 W at
+its max effort) the KKT matrices of its plain Newton steps have the wrong inertia, and the steps
+are taken with the inertia correction instead of falling back on IPOPT (solvers/rti.py,
+solvers/kkt.py); with the floor the plain steps are applied (a6's spin, the negative curvature,
+costs something)."""
 
 from __future__ import annotations
 
@@ -19,14 +22,13 @@ from poseopt.solvers.rti import RTI_STATUS, RealTimeIteration
 STEPS = 6  # the cold start and five warm steps
 
 
-@pytest.fixture(scope="module")
-def first_steps(tmp_path_factory):
+def _first_steps(folder, floor: str):
     """C's first STEPS steps on the tests' KR210 arc at kr210's own horizon, with the negative
     pivots each plain factorisation counted and the shift each corrected one was accepted at."""
-    folder = tmp_path_factory.mktemp("kr210_rti")
     kr210_arc(folder)  # (its path file)
     # the arc with kr210's horizon for C (its derivatives interpreted: nothing to compile first)
     own = KR210_ARC.format(extra="").split("[methods.mppo]")[0] + '[methods.mppo]\nderivatives = "interpreted"\n'
+    own += floor
     (folder / "own.toml").write_text(own)
     sc = poseopt.load_scenario(folder / "own.toml")
     nlp = build_horizon_nlp(sc.robot, sc.drives, sc.mppo)
@@ -49,6 +51,12 @@ def first_steps(tmp_path_factory):
     return nlp, sc, solver, run, counts, shifts
 
 
+@pytest.fixture(scope="module")
+def first_steps(tmp_path_factory):
+    """Without the loss floor."""
+    return _first_steps(tmp_path_factory.mktemp("kr210_rti"), "loss_floor = 0.0\n")
+
+
 def test_the_plain_factors_count_more_negative_pivots_than_constraints(first_steps):
     """W + Sigma is not positive definite on the constraints' nullspace at the KR210's warm starts
     (but the first, measured): more negative pivots than constraints (Sylvester's law of inertia
@@ -68,3 +76,11 @@ def test_the_warm_steps_are_newton_steps_with_the_inertia_corrected(first_steps)
     assert len(run.states) == STEPS and solver.fallbacks <= 2
     assert run.stats.status[RTI_STATUS] >= STEPS - 3
     assert all(negative == m for negative, m, _ in shifts) and max(delta for *_, delta in shifts) > 0.0
+
+
+def test_with_the_loss_floor_the_warm_steps_are_plain_newton_steps(tmp_path):
+    """With the loss floor (the default) the same warm steps are applied from plain Newton steps:
+    the inertia correction is never switched on, and at most one of the five falls back."""
+    _, _, solver, run, counts, shifts = _first_steps(tmp_path, "")
+    assert len(run.states) == STEPS and solver.fallbacks <= 1 and not shifts and not solver.kkt.inertia
+    assert run.stats.status[RTI_STATUS] >= STEPS - 2 and len(counts) >= STEPS - 1

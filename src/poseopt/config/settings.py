@@ -132,6 +132,12 @@ class MPPOSettings:
         False, doc="the task ends at rest in its start pose (a closed path), a cycle that can repeat"
     )
     torque_smoothing: float = setting(1e-3, "J", ge=0.0, doc="weight of sum ((tau_next - tau) / max_effort)^2")
+    loss_floor: float = setting(
+        10.0,
+        "W",
+        ge=0.0,
+        doc="the cost counts each drive's copper loss at its max effort as at least this (E does not)",
+    )
     derivatives: str = setting(
         "compiled",
         choices=("compiled", "interpreted"),

@@ -91,6 +91,7 @@ def assemble(
         "objective": nlp.settings.objective,  # "spent" (E - dV) or "paper" (E)
         "cyclic": nlp.settings.cyclic,
         "torque_smoothing": nlp.settings.torque_smoothing,
+        "loss_floor_W": nlp.settings.loss_floor,
         "ipopt": {
             "tol": nlp.settings.tol,
             "constr_viol_tol": nlp.settings.constr_viol_tol,

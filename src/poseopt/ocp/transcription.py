@@ -34,6 +34,21 @@ from poseopt.ocp.structure import IntervalStructure
 from poseopt.path.spline import ReferencePath
 
 
+def loss_floor_weights(drives: DriveModel, max_effort: np.ndarray, floor: float) -> np.ndarray:
+    """Per joint, w_i of the term w_i tau_i^2 that the cost adds to P_w (``MPPOSettings.loss_floor``).
+
+    With K_a = 1e-5 on every joint (the reference drives), the KR210's 3.3 N m spindle axis a6
+    loses 1e-4 W at its max effort against a2's 1.4 kW: its motion costs nothing the cost can
+    see, so the plans swung it through its whole range at full speed and rounding decided where
+    (C: 28 rad of travel over the path).  A drive whose copper loss at its max effort,
+    K_a tau_max^2 / K_g^2, is below ``floor`` [W] is costed as losing ``floor`` there:
+    w_i = (floor - that loss) / tau_max^2; 0 for the drives that lose more (every one of the
+    planar reference's).  The energy E is the drives' own, without it.
+    """
+    full_loss = np.asarray(drives.ka, float) / np.asarray(drives.gear, float) ** 2 * max_effort**2
+    return np.maximum(floor - full_loss, 0.0) / max_effort**2
+
+
 def build_horizon_nlp(
     robot: Robot, drives: DriveModel, settings: MPPOSettings, path: ReferencePath | None = None
 ) -> HorizonNLP:
@@ -77,6 +92,7 @@ def build_horizon_nlp(
     extra_scale = (PATH_ACCEL_SCALE,) if scaled_time else ()
     u_max = ca.DM(np.concatenate([robot.max_effort, extra_scale]))
     tau_max = ca.DM(robot.max_effort)
+    floor_w = loss_floor_weights(drives, robot.max_effort, settings.loss_floor)
     mass_matrix, coriolis, gravity = robot.mass_matrix, robot.coriolis, robot.gravity
     power = drives.power
     r_of_s = path.casadi if scaled_time else None  # the servo reference r(s)
@@ -113,6 +129,8 @@ def build_horizon_nlp(
             # interval boundaries, and with P_w it could still earn by creeping lower within each
             # interval (seen: plans lowering the arm 10 J this way, while steps near the end failed)
             cost += h * b_w[j - 1] * (p_w - after_k * p_mech)
+            if floor_w.any():  # (see loss_floor_weights; the cost only, not the energy)
+                cost += h * b_w[j - 1] * ca.dot(ca.DM(floor_w), tau_j**2)
             if scaled_time:  # eq. (6.10), with the feed sd (see SMPPOSettings.feed_weight)
                 cost -= h * b_w[j - 1] * settings.feed_weight * feed * sd_j**2
         for u in us:  # control changes between consecutive control values, against chatter
