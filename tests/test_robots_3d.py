@@ -392,8 +392,10 @@ def test_the_loss_floor_prices_the_spindle_axis_and_costs_what_it_says(arc_c, tm
        a1-a3 (kilowatts) nor for any drive of the planar reference (the floor changes nothing there).
     2. The horizon cost with the floor less the cost without it is the floor's own Radau
        quadrature, sum_k sum_j h b_j sum_i w_i tau_ij^2, at a random point.
-    3. On the arc, C with the floor turns a6 less than half as far as without it, for an energy
-       spent within 0.1 % of the run without it."""
+    3. On the arc, C with the floor turns a6 less than half as far as without it (measured: a
+       fifth), for an energy spent within 0.1 % of the run without it; and a6's turn is then
+       fixed by the task, not by rounding: the carriage's mass x (1 + 1e-9) moves it by less than
+       1e-4 (measured: 2e-7; without the floor by 2e-2)."""
     import dataclasses
 
     from poseopt.ocp.horizon_nlp import COST_SCALE
@@ -427,3 +429,6 @@ def test_the_loss_floor_prices_the_spindle_axis_and_costs_what_it_says(arc_c, tm
     assert turned[0] < 0.5 * turned[1], turned
     spent = [r.evaluation.energy_J - r.evaluation.energy_potential_change_J for r in (with_floor, without)]
     assert spent[0] == pytest.approx(spent[1], rel=1e-3)
+    (tmp_path / "moved").mkdir()
+    moved = poseopt.run(kr210_arc(tmp_path / "moved", f"[robot.track]\nmass = {1000.0 * (1 + 1e-9)!r}"), "mppo")
+    assert np.abs(np.diff(moved.trajectory.q[:, a6])).sum() == pytest.approx(turned[0], rel=1e-4)

@@ -2,8 +2,8 @@
 loss floor (``loss_floor = 0``: the cost of eq. 5.18 alone, in which a6's drive loses 1e-4 W at
 its max effort) the KKT matrices of its plain Newton steps have the wrong inertia, and the steps
 are taken with the inertia correction instead of falling back on IPOPT (solvers/rti.py,
-solvers/kkt.py); with the floor the plain steps are applied (a6's spin, the negative curvature,
-costs something)."""
+solvers/kkt.py); with the floor the first warm steps' plain steps are applied (a6's spin, the
+negative curvature, costs something; on the whole path the correction still switches on later)."""
 
 from __future__ import annotations
 
