@@ -36,12 +36,16 @@ class DriveModel:
         pick = lambda v: tuple(v[i] for i in indices)  # noqa: E731
         return DriveModel(pick(self.ka), pick(self.kb), pick(self.gear))
 
+    @property
+    def loss_coefficients(self) -> np.ndarray:
+        """K_a / K_g^2 per joint [W/(N m)^2] or [W/N^2]: P_loss,i = this_i tau_i^2."""
+        return np.asarray(self.ka, float) / np.asarray(self.gear, float) ** 2
+
     @cached_property
     def joint_power(self) -> ca.Function:
         """(tau, qd) -> (P_loss per joint, P_mech per joint), eq. (5.18) per drive."""
         tau, qd = ca.SX.sym("tau", self.n), ca.SX.sym("qd", self.n)
-        ka = ca.DM(self.ka) / ca.DM(self.gear) ** 2
-        loss = ka * tau**2
+        loss = ca.DM(self.loss_coefficients) * tau**2
         mech = ca.DM(self.kb) * tau * qd
         return ca.Function("joint_power", [tau, qd], [loss, mech], ["tau", "qd"], ["P_loss", "P_mech"])
 

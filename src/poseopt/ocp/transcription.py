@@ -45,7 +45,7 @@ def loss_floor_weights(drives: DriveModel, max_effort: np.ndarray, floor: float)
     w_i = (floor - that loss) / tau_max^2; 0 for the drives that lose more (every one of the
     planar reference's).  The energy E is the drives' own, without it.
     """
-    full_loss = np.asarray(drives.ka, float) / np.asarray(drives.gear, float) ** 2 * max_effort**2
+    full_loss = drives.loss_coefficients * max_effort**2
     return np.maximum(floor - full_loss, 0.0) / max_effort**2
 
 
@@ -92,7 +92,8 @@ def build_horizon_nlp(
     extra_scale = (PATH_ACCEL_SCALE,) if scaled_time else ()
     u_max = ca.DM(np.concatenate([robot.max_effort, extra_scale]))
     tau_max = ca.DM(robot.max_effort)
-    floor_w = loss_floor_weights(drives, robot.max_effort, settings.loss_floor)
+    floor = loss_floor_weights(drives, robot.max_effort, settings.loss_floor)
+    floor_w = ca.DM(floor) if floor.any() else None  # (none: no drive below the floor)
     mass_matrix, coriolis, gravity = robot.mass_matrix, robot.coriolis, robot.gravity
     power = drives.power
     r_of_s = path.casadi if scaled_time else None  # the servo reference r(s)
@@ -129,8 +130,8 @@ def build_horizon_nlp(
             # interval boundaries, and with P_w it could still earn by creeping lower within each
             # interval (seen: plans lowering the arm 10 J this way, while steps near the end failed)
             cost += h * b_w[j - 1] * (p_w - after_k * p_mech)
-            if floor_w.any():  # (see loss_floor_weights; the cost only, not the energy)
-                cost += h * b_w[j - 1] * ca.dot(ca.DM(floor_w), tau_j**2)
+            if floor_w is not None:  # (see loss_floor_weights; the cost only, not the energy)
+                cost += h * b_w[j - 1] * ca.dot(floor_w, tau_j**2)
             if scaled_time:  # eq. (6.10), with the feed sd (see SMPPOSettings.feed_weight)
                 cost -= h * b_w[j - 1] * settings.feed_weight * feed * sd_j**2
         for u in us:  # control changes between consecutive control values, against chatter
@@ -149,7 +150,7 @@ def build_horizon_nlp(
             terminal -= credit_on * (robot.kinetic_energy(q_end, qd_end) + robot.potential_energy(q_end))
         if settings.terminal_cost == "energy":
             g_end = gravity(q_end)
-            holding = ca.sum1(ca.DM(drives.ka) / ca.DM(drives.gear) ** 2 * g_end**2)  # P_loss at rest, tau = -g
+            holding = ca.sum1(ca.DM(drives.loss_coefficients) * g_end**2)  # P_loss at rest, tau = -g
             terminal += hold * holding
         if scaled_time:  # what the path left after the horizon is worth: progress is rewarded
             terminal += worth * (path.length - x_end[2 * n])
@@ -157,7 +158,7 @@ def build_horizon_nlp(
             # loss of a rest-to-rest move by dq in T against its own inertia, Ka (M dq)^2 12 / T^3
             # (min of the integral of a^2 is 12 dq^2 / T^3), so that the plans turn back in time
             push = mass_matrix(q_end) @ (q_end - home_q)
-            terminal += back_w * ca.sum1(ca.DM(drives.ka) / ca.DM(drives.gear) ** 2 * push**2)
+            terminal += back_w * ca.sum1(ca.DM(drives.loss_coefficients) * push**2)
         return terminal
 
     w, g, cost, energy = [], [], ca.SX(0), ca.SX(0)
