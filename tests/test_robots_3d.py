@@ -21,9 +21,10 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
-from conftest import kr210_arc, short_kr210
+from conftest import KR210_ARC, kr210_arc, short_kr210
 
 import poseopt
+import poseopt.feasibility as feasibility
 from poseopt.report.files import write_result
 
 pin = pytest.importorskip("pinocchio")
@@ -201,18 +202,49 @@ def test_energy_balance_of_a_motion_from_rest_to_rest(ik_results):
         assert ev.energy_mech_J == pytest.approx(ev.energy_potential_change_J, rel=1e-5, abs=1e-3), method
 
 
-def test_the_kr210_effort_limits_follow_from_their_rule():
-    """kr210.toml's [robot.efforts]: 1.5 x each joint's largest static torque over A's poses (a1 and
-    a6, unloaded by gravity: 1.5 x A's motion's largest torque), to the 4 digits written there."""
+@pytest.mark.parametrize("name", ["kr210", "kr210-stage"])
+def test_the_kr210_effort_limits_follow_from_their_rule(name):
+    """kr210.toml's and kr210-stage.toml's [robot.efforts]: 1.5 x each joint's largest static
+    torque over A's poses of that cell (a1 and a6, unloaded by gravity: 1.5 x A's motion's largest
+    torque), to the 4 digits written there."""
     from poseopt.model.cells import effort_rule
 
-    scenario = poseopt.load_scenario("kr210")
+    scenario = poseopt.load_scenario(name)
     result = poseopt.run(scenario, "ik")
     rule = effort_rule(result.robot, result.trajectory.q, result.trajectory.tau)
     written = {j.name: j.max_effort for j in scenario.robot.joints if j.name in rule}
     assert written.keys() == rule.keys()
     for name, value in rule.items():
         assert written[name] == pytest.approx(value, rel=2e-3), name
+
+
+def test_the_reachability_check_finds_poses_with_the_stage_at_its_travel(tmp_path):
+    """On the arc with the stage (kr210-stage) the projected Gauss-Newton steps (the least-norm
+    step, clipped at the joints' bounds: its cheapest motion is the stage's, which runs into its
+    travel) stall at a point, and the check reaches it by Gauss-Newton steps that hold the joints
+    they would push past a bound there and solve again for the others -- to 1e-9 m within every
+    joint's range, without SciPy's least squares (on the whole kr210-stage path that was needed
+    at 818 points: 334 s of CPU for the check, now 12 s)."""
+    kr210_arc(tmp_path)
+    (tmp_path / "stage.toml").write_text(KR210_ARC.format(extra="").replace('base = "kr210"', 'base = "kr210-stage"'))
+    scenario = poseopt.load_scenario(tmp_path / "stage.toml")
+    robot, poses, solve = scenario.robot, [], feasibility._gauss_newton_at_bounds
+
+    def recorded(*args, **kwargs):
+        q, r = solve(*args, **kwargs)
+        poses.append((q, r))
+        return q, r
+
+    def refused(*args, **kwargs):
+        raise AssertionError("SciPy's least squares was needed")
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(feasibility, "least_squares", refused)
+        patch.setattr(feasibility, "_gauss_newton_at_bounds", recorded)
+        feasibility.check_reachable(scenario, robot)
+    assert poses, "the clipped steps did not stall on this path"
+    for q, r in poses:
+        assert r < feasibility.TOL and np.all(q >= robot.lower) and np.all(q <= robot.upper)
 
 
 @pytest.fixture(scope="module")

@@ -18,11 +18,12 @@ from poseopt.ik.common import IKTerms
 from poseopt.mpc.fixed_timing import FixedTiming
 from poseopt.mpc.loop import run_receding
 from poseopt.mpc.scaled_timing import ScaledTiming
+from poseopt.ocp.horizon_nlp import COST_SCALE
 from poseopt.ocp.transcription import build_horizon_nlp
 from poseopt.solvers.base import SolveStatus
 from poseopt.solvers.ipopt import IpoptSolver
 from poseopt.solvers.kkt import DUAL_REG, PRIMAL_REG
-from poseopt.solvers.rti import RTI_DUAL_TAIL, RTI_MU, RTI_STATUS, RealTimeIteration
+from poseopt.solvers.rti import RTI_DUAL_TAIL, RTI_STATUS, RealTimeIteration
 
 rti_module = importlib.import_module("poseopt.solvers.rti")
 kkt_module = importlib.import_module("poseopt.solvers.kkt")
@@ -105,12 +106,12 @@ def test_the_kkt_matrix_in_its_fixed_pattern_is_the_newton_matrix(fixed_timing, 
 
 def test_newton_steps_converge_superlinearly_to_ipopts_optimum(fixed_timing):
     """From the loop's warm start, repeated Newton steps reach the KKT point IPOPT converges to
-    at the same barrier parameter (mu = 1e-6), the last steps shrinking faster than linearly (each
+    at the same barrier parameter (``rti_mu``, 1e-6), the last steps shrinking faster than linearly (each
     ratio of consecutive steps smaller than the one before); one step already meets the
     constraints of the interval that is applied."""
     nlp, task, x0 = fixed_timing
     p, lbx, ubx, plan, lam_x, lam_g = _warm_step(nlp, task, x0)
-    exact = IpoptSolver(nlp, {"tol": 1e-10, "mu_target": RTI_MU, "mu_strategy": "monotone"}).solve(
+    exact = IpoptSolver(nlp, {"tol": 1e-10, "mu_target": nlp.settings.rti_mu, "mu_strategy": "monotone"}).solve(
         plan, p, lbx, ubx, lam_x, lam_g
     )
     assert exact.success
@@ -130,6 +131,32 @@ def test_newton_steps_converge_superlinearly_to_ipopts_optimum(fixed_timing):
     one = RealTimeIteration(nlp)
     *_, first = one.newton(plan, p, lbx, ubx, lam_x, lam_g, max_iter=1)
     assert first[: nlp.constraints_per_interval].max() < nlp.settings.constr_viol_tol
+
+
+def test_ipopts_plans_lie_on_the_central_path_of_the_newton_steps(short):
+    """Under real-time iterations IPOPT stops at the Newton steps' barrier parameter (its
+    mu_target is ``rti_mu``), so a fallback's plan is where the next Newton steps start from: a
+    Newton step at rti_mu from IPOPT's own plan hardly moves it (measured 1.6e-5 at rti_mu =
+    1e-4), from IPOPT's optimum at mu -> 0 it moves 2000 times as far (3.7e-2: the barrier
+    problem's optimum is another point).  The barrier's price is what that optimum costs more,
+    at most mu per bound (in the NLP's cost units), as for a convex problem (measured 0.6 J of a
+    bound of 14.4 J)."""
+    mu = 1e-4
+    mppo = dataclasses.replace(short.mppo, rti_mu=mu)
+    nlp = build_horizon_nlp(short.robot, short.drives, mppo)
+    x0 = np.concatenate([start_pose(short, short.robot), np.zeros(nlp.n)])
+    p, lbx, ubx, plan, lam_x, lam_g = _warm_step(nlp, FixedTiming(nlp, short.path, short.timing), x0)
+    moved, costs = [], []
+    for options in ({}, {"mu_target": 0.0}):
+        sol = IpoptSolver(nlp, options).solve(plan, p, lbx, ubx, lam_x, lam_g)
+        assert sol.success
+        rti = RealTimeIteration(nlp)
+        rti.newton(sol.x, p, lbx, ubx, sol.lam_x, sol.lam_g, max_iter=1, until_near=False)
+        moved.append(rti.steps[0])
+        costs.append(nlp.cost(sol.x, p))
+    assert moved[0] < 1e-4 and moved[1] > 100.0 * moved[0], moved
+    bounds = np.count_nonzero(np.isfinite(lbx) & (lbx < ubx)) + np.count_nonzero(np.isfinite(ubx) & (lbx < ubx))
+    assert -1e-6 * abs(costs[1]) < costs[0] - costs[1] < mu * bounds / COST_SCALE, (costs, bounds)
 
 
 @pytest.mark.parametrize("refine", [0, 6])

@@ -3,7 +3,7 @@
 After "Model predictive pose optimization for energy efficient robotic machining".
 """
 
-__version__ = "0.5.6"
+__version__ = "0.5.7"
 
 from poseopt.api import Result, run  # noqa: E402
 from poseopt.config.loader import load_scenario  # noqa: E402

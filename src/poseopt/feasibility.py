@@ -2,8 +2,9 @@
 
 Both solve small bounded inverse-kinematics problems: find q within the joint ranges with
 h(q) = p.  A projected Gauss-Newton iteration, warm-started from the previous path point, does
-almost all of them; where it stalls, SciPy's bounded least squares is tried from several seeds
-before a point is declared out of reach.
+almost all of them; where it stalls, Gauss-Newton steps that hold the joints they would push past
+a bound there, then SciPy's bounded least squares from several seeds, are tried before a point is
+declared out of reach.
 """
 
 from __future__ import annotations
@@ -40,6 +41,16 @@ def solve_pose(
     best_q, best_r = q, float(np.linalg.norm(np.asarray(task(q, target)[0])))
     if best_r < tol:
         return best_q, best_r
+    # (the clipped least-norm step stalls where it runs a joint into its bound: the stage of
+    # kr210-stage, whose metres are that step's cheapest motion, at its travel; SciPy's least
+    # squares from the seeds below then took ~0.4 s a point, 334 s of CPU for its path)
+    q_b, r_b = _gauss_newton_at_bounds(
+        task, target, np.clip(np.asarray(seed, float), lower, upper), free, lower, upper, tol
+    )
+    if r_b < best_r:
+        best_q, best_r = q_b, r_b
+    if best_r < tol:
+        return best_q, best_r
     rng = np.random.default_rng(0)
     seeds = [q[free], 0.5 * (lower + upper)[free]] + [rng.uniform(lower[free], upper[free]) for _ in range(8)]
 
@@ -65,6 +76,34 @@ def solve_pose(
         if best_r < tol:
             break
     return best_q, best_r
+
+
+def _gauss_newton_at_bounds(task, target, q, free, lower, upper, tol, iterations: int = 30):
+    """Gauss-Newton whose step keeps the joints it would push past a bound at that bound and
+    solves again for the others (so the rest of the step still reduces the linearised residual);
+    the pose and its residual."""
+    r = np.inf
+    for _ in range(iterations):
+        c, jac = (np.asarray(x) for x in task(q, target))
+        e = -c.ravel()
+        r = float(np.linalg.norm(e))
+        if r < tol:
+            break
+        step, movable = np.zeros(len(q)), free.copy()
+        while movable.any():
+            d = np.zeros(len(q))
+            d[movable] = np.linalg.lstsq(jac[:, movable], e - jac @ step, rcond=None)[0]
+            trial = q + step + d
+            out = movable & ((trial < lower) | (trial > upper))
+            if not out.any():
+                step += d
+                break
+            step[out] = np.clip(trial, lower, upper)[out] - q[out]
+            movable &= ~out
+        q = np.clip(q + step, lower, upper)
+    else:
+        r = float(np.linalg.norm(np.asarray(task(q, target)[0])))
+    return q, r
 
 
 def _point(p: np.ndarray) -> str:

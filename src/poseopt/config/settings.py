@@ -189,13 +189,21 @@ class MPPOSettings:
     warm_mu_strategy: str = setting(
         "monotone", choices=("monotone", "adaptive"), doc="IPOPT's barrier update on warm starts"
     )
-    warm_mu_init: float = setting(1e-6, gt=0.0, le=1.0, doc="IPOPT's first barrier parameter on warm starts")
+    warm_mu_init: float = setting(
+        1e-6, gt=0.0, le=1.0, doc="IPOPT's first barrier parameter on warm starts (with solver = rti: at least rti_mu)"
+    )
     kkt_regularization: str = setting(
         "always", choices=("always", "as-needed"), doc="IPOPT's constraint-block regularisation (perturb_always_cd)"
     )
     rti_max_iter: int = setting(5, ge=1, le=100, doc="real-time iterations: Newton steps per warm step at most")
     rti_dual_tol: float = setting(
         1e-4, ge=0.0, doc="real-time iterations: largest stationarity residual of an applied step; 0: unchecked"
+    )
+    rti_mu: float = setting(
+        1e-6,
+        gt=0.0,
+        le=1e-2,
+        doc="real-time iterations: the barrier parameter of their Newton steps, where IPOPT's solves stop too",
     )
 
 

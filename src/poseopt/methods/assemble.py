@@ -66,6 +66,7 @@ def assemble(
                 "rti_end_checks": stats.end_checked,
                 "rti_max_iter": nlp.settings.rti_max_iter,
                 "rti_dual_tol": nlp.settings.rti_dual_tol,
+                "rti_mu": nlp.settings.rti_mu,  # the Newton steps' barrier parameter, IPOPT's mu_target
             }
             if nlp.settings.solver == "rti"
             else {}

@@ -1,7 +1,9 @@
 """IPOPT on a :class:`~poseopt.ocp.horizon_nlp.HorizonNLP`, with the NLP's own derivatives.
 
 Warm starts (primal and dual from the shifted plan) use IPOPT's monotone barrier update from a
-small mu; cold starts (the first step, retries) the adaptive update with a larger budget.  Every
+small mu; cold starts (the first step, retries) the adaptive update with a larger budget.  Under
+real-time iterations (``solver = "rti"``) every solve stops at their barrier parameter
+(``mu_target = rti_mu``): the barrier problem's optimum they start from, not the NLP's.  Every
 budget is an iteration count; the CPU-time caps (``max_step_time``, ``cold_max_time``) are CPU
 time, so that what shares the cores does not change a result.
 """
@@ -67,6 +69,10 @@ class IpoptSolver:
             # update tried; with it they converge (test_iteration_limit_of_one_is_recovered_by_the_cold_retry)
             "perturb_always_cd": "yes" if s.kkt_regularization == "always" else "no",
         }
+        self.warm_mu_init = s.warm_mu_init
+        if s.solver == "rti":  # IPOPT's plans on the central path of the Newton steps' barrier problem
+            self.base["mu_target"] = s.rti_mu
+            self.warm_mu_init = max(s.warm_mu_init, s.rti_mu)
         self.options = dict(options or {})  # given options win over the warm and cold defaults below
         self._solvers: dict[tuple[bool, str, float], ca.Function] = {}  # (warm, barrier, push)
 
@@ -85,7 +91,7 @@ class IpoptSolver:
                         "warm_start_init_point": "yes",
                         "warm_start_bound_push": push,
                         "warm_start_mult_bound_push": push,
-                        "mu_init": self.nlp.settings.warm_mu_init,
+                        "mu_init": self.warm_mu_init,
                         "mu_strategy": barrier,
                     }
                 )

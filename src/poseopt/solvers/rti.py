@@ -3,7 +3,9 @@ receding-horizon step instead of a converged IPOPT solve (``solver = "rti"``, th
 
 Each warm step starts, as IPOPT's warm start does, from the last plan shifted by one interval,
 primal and dual, and takes at most ``rti_max_iter`` primal-dual Newton steps on the barrier
-problem of the horizon NLP (the step IPOPT computes at a fixed barrier parameter mu):
+problem of the horizon NLP (the step IPOPT computes at a fixed barrier parameter mu, the
+settings' ``rti_mu``; IPOPT's own solves stop at the same mu, its ``mu_target``, so that a plan
+IPOPT solved lies on the central path the next Newton steps start from):
 
     [ W + Sigma + delta I   J' ] [ dw  ]     [ grad f + J' lam - mu / (w - l) + mu / (u - w) ]
     [ J                     -D ] [ dlam ] = -[ g - s                                           ]
@@ -58,7 +60,6 @@ from poseopt.solvers.base import Solution, SolveStatus
 from poseopt.solvers.ipopt import IpoptSolver
 from poseopt.solvers.kkt import DUAL_REG, PRIMAL_REG, BarrierKKT
 
-RTI_MU = 1e-6  # the barrier parameter of every Newton step (IPOPT's warm_mu_init on warm starts)
 RTI_HORIZON_VIOL = 1e-2  # largest constraint violation left in an applied plan but for its last RTI_TAIL intervals
 RTI_TAIL = 8  # the horizon's last intervals, left out of that check (where one Newton step leaves the most)
 RTI_TAIL_VIOL = 1e-1  # ... held to this looser bound instead, but for the last RTI_FRESH (an infeasible stretch ahead)
@@ -264,7 +265,7 @@ class RealTimeIteration:
 
     def newton(self, guess, p, lbx, ubx, lam_x, lam_g, max_iter: int | None = None, until_near: bool = True):
         """Up to ``max_iter`` (default the settings' ``rti_max_iter``) primal-dual Newton steps at
-        barrier parameter RTI_MU (module doc), stopping once near enough to apply (``until_near``:
+        barrier parameter ``rti_mu`` (module doc), stopping once near enough to apply (``until_near``:
         the constraints met, and with ``rti_dual_tol`` the Lagrangian's gradient within it but for
         the last RTI_DUAL_TAIL intervals; ``dual`` then holds it for the iterate returned);
         the iterate, its constraints' and its bounds' lower and upper multipliers, the iterations
@@ -273,7 +274,7 @@ class RealTimeIteration:
         by its bounds (``solve`` gives such steps to IPOPT)."""
         if held_at_rest(lbx, ubx):
             raise ValueError("Newton steps need every variable free (not held at rest): the end phase is IPOPT's")
-        mu = RTI_MU
+        mu = self.nlp.settings.rti_mu
         n = len(guess)
         has_l, has_u = np.isfinite(lbx), np.isfinite(ubx)
         # strictly inside the bounds (IPOPT's warm_start_bound_push)
