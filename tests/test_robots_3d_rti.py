@@ -16,6 +16,7 @@ from poseopt.feasibility import start_pose
 from poseopt.mpc.fixed_timing import FixedTiming
 from poseopt.mpc.loop import run_receding
 from poseopt.ocp.transcription import build_horizon_nlp
+from poseopt.solvers.ipopt import IpoptSolver
 from poseopt.solvers.kkt import BarrierKKT
 from poseopt.solvers.rti import RTI_STATUS, RealTimeIteration
 
@@ -84,3 +85,29 @@ def test_with_the_loss_floor_the_warm_steps_are_plain_newton_steps(tmp_path):
     _, _, solver, run, counts, shifts = _first_steps(tmp_path, "")
     assert len(run.states) == STEPS and solver.fallbacks <= 1 and not shifts and not solver.kkt.inertia
     assert run.stats.status[RTI_STATUS] >= STEPS - 2 and len(counts) >= STEPS - 1
+
+
+def test_on_the_stage_the_newton_steps_at_its_barrier_parameter_spend_what_ipopt_does(tmp_path):
+    """kr210-stage's C (its rti_mu = 1e-4, where the stage's travel bounds settle; at 1e-6 they
+    did not on the whole path, docs/performance.md) on the tests' arc, the first 20 steps: the
+    warm steps are Newton steps, and the energy spent, E - dV, is within 1 % of IPOPT's
+    converged at every step at mu -> 0 (measured 0.006 %; over the whole arc 0.10 %)."""
+    kr210_arc(tmp_path)
+    text = KR210_ARC.format(extra="").replace('base = "kr210"', 'base = "kr210-stage"')
+    spent = {}
+    for solver in ("rti", "ipopt"):
+        (tmp_path / f"{solver}.toml").write_text(text + f'solver = "{solver}"\n')
+        sc = poseopt.load_scenario(tmp_path / f"{solver}.toml")
+        assert sc.mppo.rti_mu == 1e-4 and sc.robot.n == 10
+        nlp = build_horizon_nlp(sc.robot, sc.drives, sc.mppo)
+        task = FixedTiming(nlp, sc.path, sc.timing)
+        task.max_steps = 20
+        x0 = np.concatenate([start_pose(sc, sc.robot), np.zeros(nlp.n)])
+        run = run_receding(nlp, RealTimeIteration(nlp) if solver == "rti" else IpoptSolver(nlp), task, x0, label="mppo")
+        assert len(run.states) == 20
+        if solver == "rti":
+            assert run.stats.status[RTI_STATUS] >= 15
+        potential = nlp.robot.potential_energy
+        d_v = float(potential(run.states[-1][-1][: nlp.n])) - float(potential(x0[: nlp.n]))
+        spent[solver] = sum(run.applied_energy) - d_v
+    assert abs(spent["rti"] / spent["ipopt"] - 1.0) < 1e-2, spent
