@@ -134,21 +134,21 @@ def test_newton_steps_converge_superlinearly_to_ipopts_optimum(fixed_timing):
 
 
 def test_ipopts_plans_lie_on_the_central_path_of_the_newton_steps(short):
-    """Under real-time iterations IPOPT stops at the Newton steps' barrier parameter (its
+    """The real-time iterations' IPOPT stops at their Newton steps' barrier parameter (its
     mu_target is ``rti_mu``), so a fallback's plan is where the next Newton steps start from: a
-    Newton step at rti_mu from IPOPT's own plan hardly moves it (measured 1.6e-5 at rti_mu =
-    1e-4), from IPOPT's optimum at mu -> 0 it moves 2000 times as far (3.7e-2: the barrier
-    problem's optimum is another point).  The barrier's price is what that optimum costs more,
-    at most mu per bound (in the NLP's cost units), as for a convex problem (measured 0.6 J of a
-    bound of 14.4 J)."""
+    Newton step at rti_mu from IPOPT's own plan hardly moves it (measured 1.6e-6 at rti_mu =
+    1e-4), from IPOPT's optimum at mu -> 0 (a plain IpoptSolver's) it moves 10^4 times as far
+    (2.9e-2: the barrier problem's optimum is another point).  The barrier's price is what that
+    optimum costs more, at most mu per bound (in the NLP's cost units), as for a convex problem
+    (measured 0.67 J of a bound of 14.4 J)."""
     mu = 1e-4
     mppo = dataclasses.replace(short.mppo, rti_mu=mu)
     nlp = build_horizon_nlp(short.robot, short.drives, mppo)
     x0 = np.concatenate([start_pose(short, short.robot), np.zeros(nlp.n)])
     p, lbx, ubx, plan, lam_x, lam_g = _warm_step(nlp, FixedTiming(nlp, short.path, short.timing), x0)
     moved, costs = [], []
-    for options in ({}, {"mu_target": 0.0}):
-        sol = IpoptSolver(nlp, options).solve(plan, p, lbx, ubx, lam_x, lam_g)
+    for ipopt in (RealTimeIteration(nlp).ipopt, IpoptSolver(nlp)):  # (a plain IpoptSolver: mu -> 0)
+        sol = ipopt.solve(plan, p, lbx, ubx, lam_x, lam_g)
         assert sol.success
         rti = RealTimeIteration(nlp)
         rti.newton(sol.x, p, lbx, ubx, sol.lam_x, sol.lam_g, max_iter=1, until_near=False)

@@ -203,7 +203,7 @@ class MPPOSettings:
         1e-6,
         gt=0.0,
         le=1e-2,
-        doc="real-time iterations: the barrier parameter of their Newton steps, where IPOPT's solves stop too",
+        doc="real-time iterations: the barrier parameter of their Newton steps, where their IPOPT solves stop too",
     )
 
 

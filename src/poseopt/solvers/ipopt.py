@@ -1,9 +1,9 @@
 """IPOPT on a :class:`~poseopt.ocp.horizon_nlp.HorizonNLP`, with the NLP's own derivatives.
 
 Warm starts (primal and dual from the shifted plan) use IPOPT's monotone barrier update from a
-small mu; cold starts (the first step, retries) the adaptive update with a larger budget.  Under
-real-time iterations (``solver = "rti"``) every solve stops at their barrier parameter
-(``mu_target = rti_mu``): the barrier problem's optimum they start from, not the NLP's.  Every
+small mu; cold starts (the first step, retries) the adaptive update with a larger budget.  The
+real-time iterations' IPOPT stops at their barrier parameter (:meth:`IpoptSolver.stop_at`,
+``rti_mu``): the barrier problem's optimum they start from, not the NLP's.  Every
 budget is an iteration count; the CPU-time caps (``max_step_time``, ``cold_max_time``) are CPU
 time, so that what shares the cores does not change a result.
 """
@@ -70,11 +70,17 @@ class IpoptSolver:
             "perturb_always_cd": "yes" if s.kkt_regularization == "always" else "no",
         }
         self.warm_mu_init = s.warm_mu_init
-        if s.solver == "rti":  # IPOPT's plans on the central path of the Newton steps' barrier problem
-            self.base["mu_target"] = s.rti_mu
-            self.warm_mu_init = max(s.warm_mu_init, s.rti_mu)
         self.options = dict(options or {})  # given options win over the warm and cold defaults below
         self._solvers: dict[tuple[bool, str, float], ca.Function] = {}  # (warm, barrier, push)
+
+    def stop_at(self, mu: float) -> IpoptSolver:
+        """Every solve from now on stops at the barrier parameter ``mu`` (IPOPT's ``mu_target``; its
+        warm starts begin there at least): the barrier problem's optimum, on the central path that
+        the real-time iterations' Newton steps at ``mu`` start from, instead of the NLP's."""
+        self.base["mu_target"] = mu
+        self.warm_mu_init = max(self.nlp.settings.warm_mu_init, mu)
+        self._solvers.clear()
+        return self
 
     def _solver(self, warm: bool, barrier: str | None = None, push: float = WARM_BOUND_PUSH) -> ca.Function:
         """Warm starts (primal and dual from the shifted solution, moved ``push`` inside their

@@ -80,7 +80,8 @@ class RealTimeIteration:
     def __init__(self, nlp: HorizonNLP, ipopt: IpoptSolver | None = None) -> None:
         self.nlp = nlp
         self.max_iter = nlp.settings.rti_max_iter
-        self.ipopt = ipopt or IpoptSolver(nlp)
+        # (IPOPT's plans on the central path of the Newton steps' barrier problem)
+        self.ipopt = (ipopt or IpoptSolver(nlp)).stop_at(nlp.settings.rti_mu)
         self.fallbacks = 0  # warm steps the Newton steps did not bring near enough: solved by IPOPT
         self.end_phase = 0  # warm steps in the end phase (bounds fixing variables): IPOPT's
         lbg, ubg = nlp.lbg, nlp.ubg
