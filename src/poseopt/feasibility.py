@@ -30,7 +30,7 @@ def solve_pose(
     """
     lower, upper = robot.lower, robot.upper
     task = robot.servo_jacobian
-    q = np.clip(np.asarray(seed, float), lower, upper)
+    start = q = np.clip(np.asarray(seed, float), lower, upper)
     for _ in range(30):  # projected Gauss-Newton
         c, jac = (np.asarray(x) for x in task(q, target))
         e = -c.ravel()
@@ -44,9 +44,7 @@ def solve_pose(
     # (the clipped least-norm step stalls where it runs a joint into its bound: the stage of
     # kr210-stage, whose metres are that step's cheapest motion, at its travel; SciPy's least
     # squares from the seeds below then took ~0.4 s a point, 334 s of CPU for its path)
-    q_b, r_b = _gauss_newton_at_bounds(
-        task, target, np.clip(np.asarray(seed, float), lower, upper), free, lower, upper, tol
-    )
+    q_b, r_b = _gauss_newton_at_bounds(task, target, start, free, lower, upper, tol)
     if r_b < best_r:
         best_q, best_r = q_b, r_b
     if best_r < tol:

@@ -69,7 +69,6 @@ class IpoptSolver:
             # update tried; with it they converge (test_iteration_limit_of_one_is_recovered_by_the_cold_retry)
             "perturb_always_cd": "yes" if s.kkt_regularization == "always" else "no",
         }
-        self.warm_mu_init = s.warm_mu_init
         self.options = dict(options or {})  # given options win over the warm and cold defaults below
         self._solvers: dict[tuple[bool, str, float], ca.Function] = {}  # (warm, barrier, push)
 
@@ -78,7 +77,6 @@ class IpoptSolver:
         warm starts begin there at least): the barrier problem's optimum, on the central path that
         the real-time iterations' Newton steps at ``mu`` start from, instead of the NLP's."""
         self.base["mu_target"] = mu
-        self.warm_mu_init = max(self.nlp.settings.warm_mu_init, mu)
         self._solvers.clear()
         return self
 
@@ -97,7 +95,8 @@ class IpoptSolver:
                         "warm_start_init_point": "yes",
                         "warm_start_bound_push": push,
                         "warm_start_mult_bound_push": push,
-                        "mu_init": self.warm_mu_init,
+                        # (at least the barrier parameter the solves stop at: stop_at)
+                        "mu_init": max(self.nlp.settings.warm_mu_init, self.base.get("mu_target", 0.0)),
                         "mu_strategy": barrier,
                     }
                 )
